@@ -1,0 +1,211 @@
+"""Model settings: one validated object, loaded from the same YAML by the node and the tools.
+
+A model file (schema ``shoulder_ros.model/1``, see ``config/model.yaml``) names an anatomy file
+and holds the settings below, grouped in sections. Every setting can be overridden by its flat
+name (``ShoulderModel.from_config(path, body_mass_kg=80, side="left")``).
+
+==================  ===================  =========================================================
+flat name           file key             meaning
+==================  ===================  =========================================================
+side                side                 shoulder computed: right or left (ISB mirrored frames)
+body_mass_kg        subject.body_mass_kg subject mass [kg]; null: the anatomy's
+sex                 subject.sex          male or female (de Leva tables); null: the anatomy's
+arm_length_m        subject.arm_length_m shoulder to hand end [m]; null: de Leva mean for the sex
+max_stress          muscles.max_stress_pa  maximum muscle stress k [Pa]; null: the anatomy's
+geometry_scale      anatomy_scale        multiplies the joint geometry; null: the anatomy's
+head_radius_m       humeral_head_radius_m  head sphere radius [m]; null: the anatomy's
+rhythm_ratio        rhythm.ratio         glenohumeral : scapular elevation above the onset (2)
+rhythm_onset_deg    rhythm.onset_deg     elevation where the scapula starts to rotate (30)
+gravity_direction   gravity.direction    gravity direction in the thorax frame (normalised)
+gravity_mps2        gravity.acceleration_mps2  magnitude [m/s^2]
+hand_load_kg        loads.hand_load_kg   mass held in the hand [kg]
+threshold_deg       stability.threshold_deg   anterior margin below which the state is UNSTABLE
+hysteresis_deg      stability.hysteresis_deg  margin above threshold needed to return to STABLE
+cutoff_hz           differentiation.cutoff_hz  rate estimator bandwidth [Hz]
+max_gap_s           differentiation.max_gap_s  a longer stamp gap restarts the estimator [s]
+load_sharing_mode   load_sharing.mode    paper (the paper's method)
+==================  ===================  =========================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .validation import ConfigError, as_choice, as_float, as_vector
+
+__all__ = ["Settings", "load_model_file", "DEFAULT_MODEL_FILE", "config_dir", "LOAD_SHARING_MODES"]
+
+LOAD_SHARING_MODES = ("paper",)
+MODEL_SCHEMA = "shoulder_ros.model/1"
+
+
+def config_dir() -> Path:
+    """The directory holding the default model and anatomy files."""
+    import sys  # noqa: PLC0415
+
+    here = Path(__file__).resolve().parent
+    # source tree (editable install), then a pip install's data files, then an ament install
+    candidates = [here.parents[1] / "config", Path(sys.prefix) / "share" / "shoulder_ros" / "config"]
+    try:  # installed by colcon/ament: share/shoulder_ros/config
+        from ament_index_python.packages import get_package_share_directory  # noqa: PLC0415
+
+        candidates.append(Path(get_package_share_directory("shoulder_ros")) / "config")
+    except Exception:  # noqa: BLE001 - no ament index outside a ROS install
+        pass
+    for c in candidates:
+        if (c / "model.yaml").is_file():
+            return c
+    raise ConfigError("cannot find the default model file model.yaml (looked in "
+                      + ", ".join(str(c) for c in candidates) + ")")
+
+
+def DEFAULT_MODEL_FILE() -> Path:  # noqa: N802 - reads like a constant at call sites
+    return config_dir() / "model.yaml"
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Validated model settings (SI units inside; degrees only in the names that say so)."""
+
+    side: str = "right"
+    body_mass_kg: float | None = None
+    sex: str | None = None
+    arm_length_m: float | None = None
+    max_stress: float | None = None
+    geometry_scale: float | None = None
+    head_radius_m: float | None = None
+    rhythm_ratio: float = 2.0
+    rhythm_onset_deg: float = 30.0
+    gravity_direction: tuple = (0.0, -1.0, 0.0)
+    gravity_mps2: float = 9.80665
+    hand_load_kg: float = 0.0
+    threshold_deg: float = 0.0
+    hysteresis_deg: float = 2.0
+    cutoff_hz: float = 10.0
+    max_gap_s: float = 0.25
+    load_sharing_mode: str = "paper"
+    extra: dict = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def gravity_thorax(self) -> np.ndarray:
+        """Gravitational acceleration vector in the thorax frame [m/s^2]."""
+        d = np.asarray(self.gravity_direction, dtype=float)
+        return self.gravity_mps2 * d / np.linalg.norm(d)
+
+    def validated(self, source: str = "settings") -> "Settings":
+        """A copy with every value checked and normalised; raises ConfigError naming the field."""
+        s = source
+        out = {}
+        out["side"] = as_choice(self.side, "side", ("right", "left"), source=s)
+        opt = lambda v, name, **kw: None if v is None else as_float(v, name, source=s, **kw)  # noqa: E731
+        out["body_mass_kg"] = opt(self.body_mass_kg, "body_mass_kg", minimum=1.0, maximum=500.0)
+        out["sex"] = None if self.sex is None else as_choice(self.sex, "sex", ("male", "female"), source=s)
+        out["arm_length_m"] = opt(self.arm_length_m, "arm_length_m", minimum=0.2, maximum=1.5)
+        out["max_stress"] = opt(self.max_stress, "max_stress", minimum=1e4, maximum=1e7)
+        out["geometry_scale"] = opt(self.geometry_scale, "geometry_scale", minimum=0.3, maximum=3.0)
+        out["head_radius_m"] = opt(self.head_radius_m, "head_radius_m", minimum=0.005, maximum=0.06)
+        out["rhythm_ratio"] = as_float(self.rhythm_ratio, "rhythm_ratio", source=s, minimum=0.1, maximum=100.0)
+        out["rhythm_onset_deg"] = as_float(self.rhythm_onset_deg, "rhythm_onset_deg", source=s, minimum=0.0, maximum=180.0)
+        g = as_vector(self.gravity_direction, "gravity_direction", source=s, nonzero=True)
+        out["gravity_direction"] = tuple((g / np.linalg.norm(g)).tolist())
+        out["gravity_mps2"] = as_float(self.gravity_mps2, "gravity_mps2", source=s, minimum=0.0, maximum=100.0)
+        out["hand_load_kg"] = as_float(self.hand_load_kg, "hand_load_kg", source=s, minimum=0.0, maximum=200.0)
+        out["threshold_deg"] = as_float(self.threshold_deg, "threshold_deg", source=s, minimum=-90.0, maximum=90.0)
+        out["hysteresis_deg"] = as_float(self.hysteresis_deg, "hysteresis_deg", source=s, minimum=0.0, maximum=45.0)
+        out["cutoff_hz"] = as_float(self.cutoff_hz, "cutoff_hz", source=s, minimum=0.0, maximum=1000.0, strict_min=True)
+        out["max_gap_s"] = as_float(self.max_gap_s, "max_gap_s", source=s, minimum=0.0, maximum=60.0, strict_min=True)
+        out["load_sharing_mode"] = as_choice(self.load_sharing_mode, "load_sharing_mode", LOAD_SHARING_MODES, source=s)
+        return dataclasses.replace(self, **out)
+
+    @property
+    def threshold(self) -> float:
+        return math.radians(self.threshold_deg)
+
+    @property
+    def hysteresis(self) -> float:
+        return math.radians(self.hysteresis_deg)
+
+    def with_overrides(self, source: str = "overrides", **overrides) -> "Settings":
+        names = {f.name for f in dataclasses.fields(self)} - {"extra"}
+        unknown = sorted(set(overrides) - names)
+        if unknown:
+            raise ConfigError(f"unknown setting(s) {', '.join(unknown)} (in {source}); known: {', '.join(sorted(names))}")
+        return dataclasses.replace(self, **overrides).validated(source)
+
+
+# file section/key -> flat name
+_FILE_KEYS = {
+    ("side",): "side",
+    ("subject", "body_mass_kg"): "body_mass_kg",
+    ("subject", "sex"): "sex",
+    ("subject", "arm_length_m"): "arm_length_m",
+    ("muscles", "max_stress_pa"): "max_stress",
+    ("anatomy_scale",): "geometry_scale",
+    ("humeral_head_radius_m",): "head_radius_m",
+    ("rhythm", "ratio"): "rhythm_ratio",
+    ("rhythm", "onset_deg"): "rhythm_onset_deg",
+    ("gravity", "direction"): "gravity_direction",
+    ("gravity", "acceleration_mps2"): "gravity_mps2",
+    ("loads", "hand_load_kg"): "hand_load_kg",
+    ("stability", "threshold_deg"): "threshold_deg",
+    ("stability", "hysteresis_deg"): "hysteresis_deg",
+    ("differentiation", "cutoff_hz"): "cutoff_hz",
+    ("differentiation", "max_gap_s"): "max_gap_s",
+    ("load_sharing", "mode"): "load_sharing_mode",
+}
+
+
+def load_model_file(path) -> tuple[Settings, Path | dict]:
+    """Parse a model file: (settings, anatomy path or inline anatomy mapping)."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as err:
+        raise ConfigError(f"cannot read model file {path}: {err.strerror or err}") from err
+    except yaml.YAMLError as err:
+        raise ConfigError(f"model file {path} is not valid YAML: {err}") from err
+    src = str(path)
+    if not isinstance(data, dict):
+        raise ConfigError(f"model file {path} must hold a mapping, got {type(data).__name__}")
+    if data.get("schema", MODEL_SCHEMA) != MODEL_SCHEMA:
+        raise ConfigError(f"schema (in {src}) must be {MODEL_SCHEMA!r}, got {data.get('schema')!r}")
+    if "anatomy" not in data:
+        raise ConfigError(f"anatomy (in {src}) is missing: name an anatomy file or give it inline")
+    anatomy = data["anatomy"]
+    if isinstance(anatomy, str):
+        a_path = Path(anatomy)
+        anatomy = a_path if a_path.is_absolute() else (path.parent / a_path)
+    elif not isinstance(anatomy, dict):
+        raise ConfigError(f"anatomy (in {src}) must be a file name or a mapping, got {anatomy!r}")
+    known_sections = {k[0] for k in _FILE_KEYS} | {"schema", "anatomy", "name", "description"}
+    unknown = sorted(set(data) - known_sections)
+    if unknown:
+        raise ConfigError(f"unknown key(s) {', '.join(unknown)} (in {src}); known: {', '.join(sorted(known_sections))}")
+    values = {}
+    for keys, flat in _FILE_KEYS.items():
+        node = data
+        for k in keys[:-1]:
+            node = node.get(k, {}) if isinstance(node, dict) else {}
+            if node is None:
+                node = {}
+            if not isinstance(node, dict):
+                raise ConfigError(f"{'.'.join(keys[:-1])} (in {src}) must be a mapping, got {node!r}")
+        if keys[-1] in node and node[keys[-1]] is not None:
+            values[flat] = node[keys[-1]]
+    for section in {k[0] for k in _FILE_KEYS if len(k) > 1}:
+        sec = data.get(section)
+        if isinstance(sec, dict):
+            allowed = {k[1] for k in _FILE_KEYS if k[0] == section}
+            extra = sorted(set(sec) - allowed)
+            if extra:
+                raise ConfigError(f"unknown key(s) {', '.join(f'{section}.{e}' for e in extra)} (in {src}); "
+                                  f"known: {', '.join(sorted(allowed))}")
+    if "gravity_direction" in values and isinstance(values["gravity_direction"], list):
+        values["gravity_direction"] = tuple(values["gravity_direction"])
+    return Settings(**values).validated(src), anatomy

@@ -1,0 +1,101 @@
+"""Stability measures in the glenoid frame: loci, balance angles, margin, instability state.
+
+Glenoid frame: origin at the joint centre, X anterior, Y superior, Z along the glenoid's outward
+normal (towards the humeral head). A compressive force on the glenoid points into the fossa,
+i.e. has a negative Z component.
+
+* Locus: the glenoid fossa is a sphere of the glenoid radius centred at the joint centre; the
+  locus of a force is where the line through the joint centre along the force meets that
+  sphere, reported as its anterior (X) and superior (Y) coordinates [m]. A force that is zero or
+  points away from the fossa has no locus: ``valid`` is False and the coordinates are 0.
+* Angles: the anterior-posterior angle of a force is its angle from the glenoid centre line
+  (-Z) projected on the X-Z plane, positive anterior: atan2(F_x, -F_z); the superior-inferior
+  angle likewise atan2(F_y, -F_z). The paper's Fig. 9 plots 90 deg minus the former.
+* Stability region: bounded per direction by the balance stability angles (anterior,
+  posterior, superior, inferior), interpolated as an ellipse between directions: a force is
+  inside when (ap / limit_ap)^2 + (si / limit_si)^2 <= 1, each limit chosen by the sign.
+* Anterior stability margin: anterior balance stability angle minus the anterior angle.
+* Anterior-instability state with hysteresis (:class:`StabilityMonitor`).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+
+import numpy as np
+
+__all__ = ["StabilityState", "locus", "force_angles", "inside_region", "StabilityMonitor",
+           "instantaneous_state"]
+
+#: A force whose magnitude is below this [N] has no direction (no locus, no angles).
+MIN_FORCE = 1e-9
+
+
+class StabilityState(enum.IntEnum):
+    """Anterior-instability state (values shared with the StabilityEstimate message)."""
+
+    UNKNOWN = 0
+    STABLE = 1
+    UNSTABLE = 2
+
+
+def locus(force, radius):
+    """(valid, anterior, superior) of the line through the joint centre along ``force`` (..., 3)."""
+    f = np.asarray(force, dtype=float)
+    mag = np.sqrt(np.einsum("...i,...i->...", f, f))
+    valid = (mag > MIN_FORCE) & (f[..., 2] < 0.0)
+    scale = np.where(valid, radius / np.where(mag > MIN_FORCE, mag, 1.0), 0.0)
+    return valid, f[..., 0] * scale, f[..., 1] * scale
+
+
+def force_angles(force):
+    """(anterior, superior) angles [rad] of a force from the glenoid centre line (-Z)."""
+    f = np.asarray(force, dtype=float)
+    return np.arctan2(f[..., 0], -f[..., 2]), np.arctan2(f[..., 1], -f[..., 2])
+
+
+def inside_region(ap, si, bsa: dict):
+    """True where the direction (ap, si) [rad] lies inside the elliptical stability region."""
+    lim_ap = np.where(ap >= 0.0, bsa["anterior"], bsa["posterior"])
+    lim_si = np.where(si >= 0.0, bsa["superior"], bsa["inferior"])
+    return (ap / lim_ap) ** 2 + (si / lim_si) ** 2 <= 1.0
+
+
+def instantaneous_state(valid, margin, threshold):
+    """State without memory: UNSTABLE where margin < threshold, UNKNOWN where not valid."""
+    return np.where(~np.asarray(valid), StabilityState.UNKNOWN,
+                    np.where(np.asarray(margin) < threshold, StabilityState.UNSTABLE, StabilityState.STABLE))
+
+
+class StabilityMonitor:
+    """Anterior-instability state of a stream, with hysteresis.
+
+    The state becomes UNSTABLE when the anterior margin drops below ``threshold`` [rad] and
+    returns to STABLE only once the margin exceeds ``threshold + hysteresis``. A sample without
+    a valid estimate gives UNKNOWN; the next valid sample is judged against the threshold alone.
+    """
+
+    def __init__(self, threshold: float, hysteresis: float):
+        if not math.isfinite(threshold):
+            raise ValueError(f"threshold must be finite, got {threshold!r}")
+        if not (math.isfinite(hysteresis) and hysteresis >= 0.0):
+            raise ValueError(f"hysteresis must be finite and >= 0, got {hysteresis!r}")
+        self.threshold = float(threshold)
+        self.hysteresis = float(hysteresis)
+        self.state = StabilityState.UNKNOWN
+
+    def reset(self):
+        self.state = StabilityState.UNKNOWN
+
+    def update(self, valid: bool, margin: float) -> StabilityState:
+        if not valid:
+            self.state = StabilityState.UNKNOWN
+        elif self.state == StabilityState.UNSTABLE:
+            if margin > self.threshold + self.hysteresis:
+                self.state = StabilityState.STABLE
+        elif margin < self.threshold:
+            self.state = StabilityState.UNSTABLE
+        else:
+            self.state = StabilityState.STABLE
+        return self.state

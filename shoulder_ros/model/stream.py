@@ -1,0 +1,325 @@
+"""A stream of joint-angle samples through the model: the engine of the live node and the bag tools.
+
+Both the ROS node and ``shoulder-stability bag process`` feed every JointState sample to one
+:class:`StabilityStream`; it validates the sample, chooses its time stamp, estimates rates
+(on rotations, causally), looks up the optional hand load and interaction wrench valid at that
+stamp, solves the model, applies the anterior-instability hysteresis and keeps the counters
+that the diagnostics report. Live and offline results are therefore identical by construction.
+
+Every sample offered is either processed or rejected with a reason (:data:`REJECT_REASONS`);
+both are counted. Nothing here imports ROS: messages arrive as plain fields.
+"""
+
+from __future__ import annotations
+
+import bisect
+import collections
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .core import Result, ShoulderModel
+from .loadsharing import SolveStatus
+from .rotations import angular_velocity_from_yxy, matrix_from_yxy
+
+__all__ = ["StabilityStream", "StreamOutput", "Rejection", "StreamStats", "DEFAULT_JOINT_NAMES",
+           "REJECT_REASONS", "AUX_REJECT_REASONS"]
+
+#: Joint names of the humerothoracic angles (ISB YXY: plane of elevation, elevation, axial rotation).
+DEFAULT_JOINT_NAMES = ("humerothoracic_plane_of_elevation", "humerothoracic_elevation",
+                       "humerothoracic_axial_rotation")
+
+REJECT_REASONS = (
+    "empty",  # no names or no positions
+    "length_mismatch",  # len(name) != len(position), or a velocity array of another length
+    "duplicate_joint",  # a joint name appears twice
+    "missing_joint",  # one of the three angle joints is absent
+    "non_finite",  # NaN or inf in a used position or velocity
+    "duplicate_stamp",  # same stamp as the previous processed sample
+    "out_of_order",  # stamp before the previous processed sample
+    "solver_error",  # the model raised (should not happen; counted, never crashes the stream)
+)
+AUX_REJECT_REASONS = (
+    "hand_load_non_finite",
+    "hand_load_negative",
+    "wrench_non_finite",
+    "wrench_wrong_frame",
+)
+
+
+@dataclass
+class Rejection:
+    reason: str
+    detail: str
+
+
+@dataclass
+class StreamOutput:
+    stamp_ns: int  # stamp of the processed sample (header.stamp, or receive time for a zero stamp)
+    result: Result  # state includes the hysteresis
+    stamp_from_receive_time: bool
+    settling: bool  # the rate estimator is within its settling time after a (re)start
+    hand_load_kg: float
+    wrench_applied: bool
+
+
+@dataclass
+class StreamStats:
+    received: int = 0
+    processed: int = 0
+    rejected: dict = field(default_factory=lambda: {r: 0 for r in REJECT_REASONS})
+    aux_rejected: dict = field(default_factory=lambda: {r: 0 for r in AUX_REJECT_REASONS})
+    lost: int = 0  # samples missing before the stream saw them, from stamp gaps
+    zero_stamps: int = 0  # samples stamped with the receive time
+    restarts: int = 0  # rate estimator restarts after long gaps
+    bounded: int = 0  # solves with an active bound
+    saturated: int = 0  # solves with a muscle at its upper bound
+    best_effort: int = 0  # infeasible: balance impossible within the bounds
+    failed: int = 0
+    hand_load_lapsed: int = 0  # samples where a hand load had timed out (used zero)
+    wrench_lapsed: int = 0  # samples where an interaction wrench had timed out (used zero)
+    unstable_samples: int = 0
+    compute_times: collections.deque = field(default_factory=lambda: collections.deque(maxlen=4096))
+    receive_times: collections.deque = field(default_factory=lambda: collections.deque(maxlen=8192))
+
+    @property
+    def rejected_total(self) -> int:
+        return sum(self.rejected.values())
+
+    def compute_percentiles(self):
+        """(p50, p99) of recent compute times [s], (0, 0) before any sample."""
+        if not self.compute_times:
+            return 0.0, 0.0
+        a = np.fromiter(self.compute_times, float)
+        return float(np.percentile(a, 50)), float(np.percentile(a, 99))
+
+    def input_rate(self, now_s: float, window_s: float = 1.0) -> float:
+        """Samples received per second over the last ``window_s`` (monotonic clock)."""
+        n = sum(1 for t in self.receive_times if now_s - t <= window_s)
+        return n / window_s
+
+
+class _Latest:
+    """Timestamped values of an auxiliary input; the latest at or before a stamp, with a timeout."""
+
+    def __init__(self, keep: int = 2048):
+        self._stamps = collections.deque(maxlen=keep)
+        self._values = collections.deque(maxlen=keep)
+
+    def clear(self):
+        self._stamps.clear()
+        self._values.clear()
+
+    def add(self, stamp_ns: int, value):
+        # keep the history sorted; an out-of-order value is inserted in place
+        if self._stamps and stamp_ns < self._stamps[-1]:
+            i = bisect.bisect_right(list(self._stamps), stamp_ns)
+            self._stamps.insert(i, stamp_ns)
+            self._values.insert(i, value)
+        else:
+            self._stamps.append(stamp_ns)
+            self._values.append(value)
+
+    def at(self, stamp_ns: int, timeout_ns: int):
+        """(value or None, lapsed): None when nothing arrived at or before the stamp."""
+        if not self._stamps:
+            return None, False
+        i = bisect.bisect_right(self._stamps, stamp_ns) - 1
+        if i < 0:
+            return None, False
+        if stamp_ns - self._stamps[i] > timeout_ns:
+            return None, True
+        return self._values[i], False
+
+
+class StabilityStream:
+    """Per-sample processing of a joint-angle stream with a :class:`ShoulderModel`.
+
+    Parameters
+    ----------
+    model : the model (its settings give the rate-estimator cut-off, gap limit and threshold).
+    joint_names : names of the plane-of-elevation, elevation and axial-rotation joints.
+    aux_timeout_s : a hand load or interaction wrench older than this lapses to zero.
+    wrench_frame : the only frame_id accepted for interaction wrenches (humerus frame).
+    wrench_point : where the interaction force acts, humerus frame [m] (default: hand centre of mass).
+    gap_factor : a stamp step larger than this many nominal periods counts lost samples.
+    """
+
+    def __init__(self, model: ShoulderModel, joint_names=DEFAULT_JOINT_NAMES, *, aux_timeout_s: float = 0.5,
+                 wrench_frame: str = "humerus", wrench_point=None, gap_factor: float = 1.5):
+        names = tuple(joint_names)
+        if len(names) != 3 or len(set(names)) != 3 or not all(isinstance(n, str) and n for n in names):
+            raise ValueError(f"joint_names must be three distinct non-empty names, got {joint_names!r}")
+        if not (math.isfinite(aux_timeout_s) and aux_timeout_s > 0):
+            raise ValueError(f"aux_timeout_s must be a positive number of seconds, got {aux_timeout_s!r}")
+        if not (math.isfinite(gap_factor) and gap_factor > 1.0):
+            raise ValueError(f"gap_factor must be > 1, got {gap_factor!r}")
+        self.model = model
+        self.joint_names = names
+        self.aux_timeout_ns = int(round(aux_timeout_s * 1e9))
+        self.wrench_frame = wrench_frame
+        p = model.default_external_point if wrench_point is None else np.asarray(wrench_point, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"wrench_point must be three finite numbers [m], got {wrench_point!r}")
+        self.wrench_point = p
+        self.gap_factor = float(gap_factor)
+        self._dif = model.make_differentiator()
+        self._monitor = model.make_monitor()
+        self._hand = _Latest()
+        self._wrench = _Latest()
+        self.stats = StreamStats()
+        self._last_ns = None
+        self._epoch_ns = None
+        self._dts = collections.deque(maxlen=32)
+        self.last_input_monotonic = None
+
+    # -- configuration at run time ----------------------------------------------------------
+    def set_threshold(self, threshold_rad: float, hysteresis_rad: float):
+        """Change the anterior-instability threshold and hysteresis [rad] (validated)."""
+        if not (math.isfinite(threshold_rad) and math.isfinite(hysteresis_rad) and hysteresis_rad >= 0):
+            raise ValueError("threshold must be finite and hysteresis finite and >= 0")
+        self._monitor.threshold = float(threshold_rad)
+        self._monitor.hysteresis = float(hysteresis_rad)
+
+    def reset(self):
+        """Clear the rate estimator, the hysteresis, the auxiliary inputs and all counters."""
+        self._dif.reset()
+        self._monitor.reset()
+        self._hand.clear()
+        self._wrench.clear()
+        self.stats = StreamStats()
+        self._last_ns = None
+        self._epoch_ns = None
+        self._dts.clear()
+
+    @property
+    def state(self):
+        return self._monitor.state
+
+    # -- auxiliary inputs ---------------------------------------------------------------------
+    def add_hand_load(self, stamp_ns: int, kg: float) -> Rejection | None:
+        if not math.isfinite(kg):
+            self.stats.aux_rejected["hand_load_non_finite"] += 1
+            return Rejection("hand_load_non_finite", f"hand load {kg!r}")
+        if kg < 0:
+            self.stats.aux_rejected["hand_load_negative"] += 1
+            return Rejection("hand_load_negative", f"hand load {kg!r} kg")
+        self._hand.add(int(stamp_ns), float(kg))
+        return None
+
+    def add_wrench(self, stamp_ns: int, frame_id: str, force, torque) -> Rejection | None:
+        if frame_id != self.wrench_frame:
+            self.stats.aux_rejected["wrench_wrong_frame"] += 1
+            return Rejection("wrench_wrong_frame", f"frame_id {frame_id!r}, expected {self.wrench_frame!r}")
+        f = np.asarray(force, dtype=float)
+        m = np.asarray(torque, dtype=float)
+        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(m))):
+            self.stats.aux_rejected["wrench_non_finite"] += 1
+            return Rejection("wrench_non_finite", f"force {f.tolist()}, torque {m.tolist()}")
+        self._wrench.add(int(stamp_ns), (f, m))
+        return None
+
+    # -- samples ------------------------------------------------------------------------------
+    def _reject(self, reason: str, detail: str) -> Rejection:
+        self.stats.rejected[reason] += 1
+        return Rejection(reason, detail)
+
+    def _extract(self, names, positions, velocities):
+        if len(names) == 0 or len(positions) == 0:
+            return self._reject("empty", f"{len(names)} names, {len(positions)} positions")
+        if len(names) != len(positions):
+            return self._reject("length_mismatch", f"{len(names)} names but {len(positions)} positions")
+        if len(velocities) not in (0, len(names)):
+            return self._reject("length_mismatch", f"{len(names)} names but {len(velocities)} velocities")
+        index = {}
+        for i, n in enumerate(names):
+            if n in index:
+                if n in self.joint_names:
+                    return self._reject("duplicate_joint", f"joint {n!r} appears twice")
+                continue
+            index[n] = i
+        missing = [n for n in self.joint_names if n not in index]
+        if missing:
+            return self._reject("missing_joint", f"missing {', '.join(map(repr, missing))}")
+        idx = [index[n] for n in self.joint_names]
+        q = np.array([float(positions[i]) for i in idx])
+        qd = np.array([float(velocities[i]) for i in idx]) if len(velocities) else None
+        if not np.all(np.isfinite(q)) or (qd is not None and not np.all(np.isfinite(qd))):
+            return self._reject("non_finite", f"positions {q.tolist()}" + (f", velocities {qd.tolist()}" if qd is not None else ""))
+        return q, qd
+
+    def process(self, stamp_ns: int, names, positions, velocities=(), receive_ns: int | None = None,
+                monotonic_s: float | None = None):
+        """Process one sample; returns a :class:`StreamOutput` or a :class:`Rejection`.
+
+        ``stamp_ns``: header stamp [ns]; 0 means unstamped and ``receive_ns`` (the time the
+        sample arrived, in the same clock) is used instead. ``monotonic_s`` (default: now) feeds
+        the input-rate and staleness figures.
+        """
+        st = self.stats
+        st.received += 1
+        now = time.monotonic() if monotonic_s is None else monotonic_s
+        st.receive_times.append(now)
+        self.last_input_monotonic = now
+        ex = self._extract(names, positions, velocities)
+        if isinstance(ex, Rejection):
+            return ex
+        q, qd = ex
+        from_receive = False
+        if stamp_ns == 0:
+            if receive_ns is None:
+                return self._reject("out_of_order", "zero stamp and no receive time")
+            stamp_ns, from_receive = int(receive_ns), True
+        stamp_ns = int(stamp_ns)
+        if self._last_ns is not None:
+            if stamp_ns == self._last_ns:
+                return self._reject("duplicate_stamp", f"stamp {stamp_ns} ns repeated")
+            if stamp_ns < self._last_ns:
+                return self._reject("out_of_order", f"stamp {stamp_ns} ns before {self._last_ns} ns")
+            dt_ns = stamp_ns - self._last_ns
+            if len(self._dts) >= 8:
+                period = float(np.median(self._dts))
+                if dt_ns > self.gap_factor * period:
+                    st.lost += max(int(round(dt_ns / period)) - 1, 0)
+            self._dts.append(dt_ns)
+        if from_receive:
+            st.zero_stamps += 1
+        if self._epoch_ns is None:
+            self._epoch_ns = stamp_ns
+        t = (stamp_ns - self._epoch_ns) * 1e-9
+        t0 = time.perf_counter()
+        try:
+            R = matrix_from_yxy(q)
+            w_meas = None if qd is None else R @ angular_velocity_from_yxy(q, qd)
+            restarts = self._dif.restarts
+            w, a = self._dif.update(t, R, w_meas)
+            st.restarts += self._dif.restarts - restarts
+            hand, lapsed = self._hand.at(stamp_ns, self.aux_timeout_ns)
+            st.hand_load_lapsed += int(lapsed)
+            if hand is None:  # nothing received yet: the configured load; timed out: zero
+                hand = 0.0 if lapsed else self.model.settings.hand_load_kg
+            wrench, wlapsed = self._wrench.at(stamp_ns, self.aux_timeout_ns)
+            st.wrench_lapsed += int(wlapsed)
+            state = self.model.state_from_rotation(R, w, a, angles=q)
+            if wrench is None:
+                res = self.model.solve_state(state, hand_load_kg=hand)
+            else:
+                res = self.model.solve_state(state, hand_load_kg=hand, external_force=wrench[0],
+                                             external_moment=wrench[1], external_point=self.wrench_point)
+        except Exception as err:  # noqa: BLE001 - counted, never propagated into a live node
+            return self._reject("solver_error", f"{type(err).__name__}: {err}")
+        res.state = np.int64(self._monitor.update(bool(res.valid), float(res.anterior_margin)))
+        res.compute_time = np.float64(time.perf_counter() - t0)
+        self._last_ns = stamp_ns
+        st.processed += 1
+        st.compute_times.append(float(res.compute_time))
+        status = int(res.status)
+        st.bounded += status == SolveStatus.BOUNDED
+        st.best_effort += status == SolveStatus.BEST_EFFORT
+        st.failed += status == SolveStatus.FAILED
+        st.saturated += bool(res.saturated)
+        st.unstable_samples += int(res.state) == 2
+        return StreamOutput(stamp_ns=stamp_ns, result=res, stamp_from_receive_time=from_receive,
+                            settling=not self._dif.settled, hand_load_kg=float(hand), wrench_applied=wrench is not None)

@@ -1,0 +1,303 @@
+"""Inverse dynamics and load sharing against physics: balances, bounds, optimality, continuity."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from scipy.optimize import lsq_linear, minimize
+
+from shoulder_ros.model import ShoulderModel, SolveStatus, StabilityState
+from shoulder_ros.model.config import DEFAULT_MODEL_FILE
+from shoulder_ros.model.kinematics import ArmState
+from shoulder_ros.model.loadsharing import LoadSharingSolver
+from shoulder_ros.model.rotations import matrix_from_yxy
+
+RNG = np.random.default_rng(42)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return ShoulderModel.from_config()
+
+
+def random_motion(n, elev=(0.0, math.radians(160)), rate=1.0, acc=3.0):
+    q = np.column_stack([RNG.uniform(-0.8, 1.6, n), RNG.uniform(*elev, n), RNG.uniform(-1.0, 1.0, n)])
+    return q, RNG.normal(0, rate, (n, 3)), RNG.normal(0, acc, (n, 3))
+
+
+def independent_balance(model, q, qd, qdd, r, hand_load=0.0, F_ext=None, p_ext=None):
+    """Recompute the moment and force balance of the arm from the result's muscle forces.
+
+    Everything in the thorax frame, from the anatomy, without the model's dynamics code.
+    """
+    an = model.anatomy
+    st = ArmState.from_humerothoracic(q, qd, qdd, an.R_thorax_scapula_rest, model.rhythm)
+    R = st.R_thorax_humerus
+    w = R @ st.omega
+    a = R @ st.alpha
+    arm = an.arm
+    m = arm.mass + hand_load
+    com_h = (arm.mass * arm.com + hand_load * arm.hand_point) / m
+    I_h = arm.inertia + hand_load * (arm.hand_point @ arm.hand_point * np.eye(3) - np.outer(arm.hand_point, arm.hand_point))
+    I_t = R @ I_h @ R.T
+    com = R @ com_h
+    g = model.settings.gravity_thorax
+    paths = model._paths(st.R_scapula_humerus)
+    fm = (r.muscle_forces[:, None] * (paths.direction @ R.T))  # thorax frame
+    pts = paths.point @ R.T
+    M = np.cross(pts, fm).sum(0) + np.cross(com, m * g)
+    F = fm.sum(0) + m * g
+    if F_ext is not None:
+        M = M + np.cross(R @ p_ext, R @ F_ext)
+        F = F + R @ F_ext
+    dL = I_t @ a + np.cross(w, I_t @ w)
+    moment_residual = np.linalg.norm(M - dL)
+    acc_com = np.cross(a, com) + np.cross(w, np.cross(w, com))
+    # contact force on the glenoid (thorax frame) from Newton: F + R_joint = m a, contact = -R_joint
+    contact_t = F - m * acc_com
+    R_tg = st.R_thorax_scapula @ an.glenoid.R_scapula_glenoid
+    return moment_residual, R_tg.T @ contact_t
+
+
+def test_moment_and_force_balance_and_bounds(model):
+    q, qd, qdd = random_motion(300)
+    n_feasible = 0
+    for k in range(len(q)):
+        r = model.solve(q[k], qd[k], qdd[k])
+        assert np.all(np.isfinite(r.muscle_forces)) and np.all(np.isfinite(r.contact_force))
+        assert np.all(r.muscle_forces >= -1e-6) and np.all(r.muscle_forces <= model.max_forces + 1e-6)
+        res, contact = independent_balance(model, q[k], qd[k], qdd[k], r)
+        assert res == pytest.approx(float(r.moment_residual), abs=1e-6)
+        np.testing.assert_allclose(r.contact_force, contact, atol=1e-6)
+        if r.solve_status in (SolveStatus.CLOSED_FORM, SolveStatus.BOUNDED):
+            n_feasible += 1
+            assert res < 1e-6, (q[k], r.solve_status)
+    assert n_feasible > 100
+
+
+def test_external_force_and_hand_load_enter_the_balance(model):
+    q, qd, qdd = random_motion(40, elev=(0.3, 2.5))
+    for k in range(len(q)):
+        F = RNG.normal(0, 10, 3)
+        p = np.array([0.01, -0.25, 0.02])
+        r = model.solve(q[k], qd[k], qdd[k], hand_load_kg=1.5, external_force=F, external_point=p)
+        res, contact = independent_balance(model, q[k], qd[k], qdd[k], r, hand_load=1.5, F_ext=F, p_ext=p)
+        assert res == pytest.approx(float(r.moment_residual), abs=1e-6)
+        np.testing.assert_allclose(r.contact_force, contact, atol=1e-6)
+
+
+def test_a_robot_carrying_the_arm_weight_leaves_no_muscle_work(model):
+    q = np.array([0.2, math.radians(70), -0.3])
+    R = matrix_from_yxy(q)
+    g_h = R.T @ model.settings.gravity_thorax
+    arm = model.anatomy.arm
+    r = model.solve(q, np.zeros(3), np.zeros(3), external_force=-arm.mass * g_h, external_point=arm.com)
+    np.testing.assert_allclose(r.muscle_forces, 0.0, atol=1e-9)
+    np.testing.assert_allclose(r.contact_force, 0.0, atol=1e-9)
+    assert not r.contact_locus_valid and not r.valid
+    assert r.stability_state == StabilityState.UNKNOWN
+
+
+def test_closed_form_equals_the_qp_when_no_bound_is_active(model):
+    # Real geometry; demands D built so that the closed form lies strictly inside the bounds.
+    solver = LoadSharingSolver()
+    q, _, _ = random_motion(400, elev=(0.2, 2.6))
+    checked = 0
+    for k in range(len(q)):
+        st = ArmState.from_humerothoracic(q[k], np.zeros(3), np.zeros(3), model.anatomy.R_thorax_scapula_rest,
+                                          model.rhythm)
+        A = model._paths(st.R_scapula_humerus).moment.T * model.max_forces
+        lam = RNG.normal(size=(2000, 3))
+        a = lam @ A  # candidate closed-form solutions a = A^T lam
+        good = np.flatnonzero(np.all(a > 0, axis=1))
+        if len(good) == 0:
+            continue
+        a0 = a[good[0]] * (0.5 / a[good[0]].max())
+        D = A @ a0
+        r = solver.solve(A, D)
+        assert r.status == SolveStatus.CLOSED_FORM
+        x = solver._solve_balanced(A, D)
+        np.testing.assert_allclose(x, r.a, atol=1e-7)
+        np.testing.assert_allclose(r.a, a0, atol=1e-12)
+        checked += 1
+    assert checked >= 20
+
+
+def test_bounded_solution_is_optimal(model):
+    # Compare the bounded solutions with SLSQP started from them and from the middle.
+    q, qd, qdd = random_motion(200, elev=(0.2, 2.6))
+    checked = 0
+    for k in range(len(q)):
+        r = model.solve(q[k], qd[k], qdd[k])
+        if r.solve_status != SolveStatus.BOUNDED:
+            continue
+        st = ArmState.from_humerothoracic(q[k], qd[k], qdd[k], model.anatomy.R_thorax_scapula_rest, model.rhythm)
+        A = model._paths(st.R_scapula_humerus).moment.T * model.max_forces
+        D = r.required_moment
+        ref = minimize(lambda a: a @ a, np.full(6, 0.5), jac=lambda a: 2 * a, method="SLSQP",
+                       bounds=[(0, 1)] * 6, constraints={"type": "eq", "fun": lambda a: A @ a - D, "jac": lambda a: A},
+                       options={"ftol": 1e-14, "maxiter": 500})
+        if not ref.success:
+            continue
+        assert r.activations @ r.activations <= ref.fun + 1e-7
+        np.testing.assert_allclose(r.activations, ref.x, atol=1e-4)
+        checked += 1
+        if checked >= 25:
+            break
+    assert checked >= 10
+
+
+def _adduction_sweep(model, forces):
+    """Arm abducted 90 deg, a robot pushing the hand upwards (an adduction demand beyond some force)."""
+    q = np.array([0.0, math.radians(90), 0.0])
+    R = matrix_from_yxy(q)
+    up_h = R.T @ np.array([0.0, 1.0, 0.0])
+    return [model.solve(q, np.zeros(3), np.zeros(3), external_force=f * up_h) for f in forces]
+
+
+def _max_step(arrays):
+    return max(np.abs(np.diff(a.reshape(len(a), -1), axis=0)).max() for a in arrays)
+
+
+def test_adduction_demand_gives_a_finite_continuous_best_effort(model):
+    # Continuity: halving the step of the sweep halves the largest change between neighbours
+    # (a jump would keep it), through the switch from balanced to best effort.
+    coarse, fine = np.linspace(0.0, 120.0, 121), np.linspace(0.0, 120.0, 241)
+    steps = []
+    for forces in (coarse, fine):
+        res = _adduction_sweep(model, forces)
+        status = np.array([int(r.status) for r in res])
+        assert status[0] != SolveStatus.BEST_EFFORT and status[-1] == SolveStatus.BEST_EFFORT
+        F = np.array([r.muscle_forces for r in res])
+        resid = np.array([float(r.moment_residual) for r in res])
+        C = np.array([r.contact_force for r in res])
+        assert np.all(np.isfinite(F)) and np.all(np.isfinite(C)) and np.all(np.isfinite(resid))
+        steps.append(_max_step([F, C, resid]))
+        # best effort estimates are not valid stability estimates
+        assert not any(bool(r.valid) for r in res if r.solve_status == SolveStatus.BEST_EFFORT)
+    assert steps[1] < 0.6 * steps[0], steps
+
+
+def test_best_effort_is_least_residual_then_least_stress(model):
+    res = _adduction_sweep(model, [80.0, 120.0])
+    q = np.array([0.0, math.radians(90), 0.0])
+    st = ArmState.from_humerothoracic(q, np.zeros(3), np.zeros(3), model.anatomy.R_thorax_scapula_rest, model.rhythm)
+    A = model._paths(st.R_scapula_humerus).moment.T * model.max_forces
+    for r in res:
+        assert r.solve_status == SolveStatus.BEST_EFFORT
+        D = r.required_moment
+        ls = lsq_linear(A, D, bounds=(0, 1), tol=1e-14, lsmr_tol="auto", max_iter=10000)
+        best = np.linalg.norm(A @ ls.x - D)
+        assert float(r.moment_residual) == pytest.approx(best, abs=1e-5)
+        D_star = A @ r.activations
+        ref = minimize(lambda a: a @ a, ls.x, jac=lambda a: 2 * a, method="SLSQP", bounds=[(0, 1)] * 6,
+                       constraints={"type": "eq", "fun": lambda a: A @ a - D_star, "jac": lambda a: A},
+                       options={"ftol": 1e-14, "maxiter": 1000})
+        assert r.activations @ r.activations <= ref.fun + 1e-6
+
+
+def test_load_beyond_capacity_saturates_and_stays_finite(model):
+    r = model.solve([0.0, math.radians(90), 0.0], np.zeros(3), np.zeros(3), hand_load_kg=150.0)
+    assert r.solve_status == SolveStatus.BEST_EFFORT
+    assert bool(r.saturated)
+    assert np.all(np.isfinite(r.muscle_forces)) and np.all(r.muscle_forces <= model.max_forces + 1e-6)
+
+
+def test_solution_independent_of_warm_start_history(model):
+    q, qd, qdd = random_motion(60, elev=(0.2, 2.6))
+    first = [model.solve(q[k], qd[k], qdd[k]).muscle_forces for k in range(len(q))]
+    fresh = ShoulderModel.from_config()
+    again = [fresh.solve(q[k], qd[k], qdd[k]).muscle_forces for k in reversed(range(len(q)))][::-1]
+    np.testing.assert_allclose(np.array(first), np.array(again), rtol=1e-9, atol=1e-9)
+
+
+def test_batch_equals_per_sample_solving_of_the_same_rates(model):
+    t = np.arange(0, 4.0, 0.01)
+    q = np.column_stack([0.3 * np.sin(t), 1.2 - 1.1 * np.cos(1.3 * t), -0.4 * np.sin(0.7 * t)])
+    b = model.solve_batch(t, q)
+    fresh = ShoulderModel.from_config()
+    for k in range(0, len(t), 7):
+        st = fresh.state_from_rotation(matrix_from_yxy(q[k]), matrix_from_yxy(q[k]) @ b.omega[k],
+                                       matrix_from_yxy(q[k]) @ b.alpha[k], angles=q[k])
+        s = fresh.solve_state(st)
+        bk = b.sample(k)
+        for f in ("muscle_forces", "contact_force", "contact_locus", "anterior_margin", "rotator_cuff_force",
+                  "deltoid_moment", "muscle_anterior_angles"):
+            np.testing.assert_allclose(getattr(s, f), getattr(bk, f), rtol=1e-9, atol=1e-9, err_msg=f)
+        assert int(s.status) == int(bk.status)
+
+
+def test_gravity_direction_setting(model):
+    supine = ShoulderModel.from_config(gravity_direction=[-1.0, 0.0, 0.0])
+    q = np.array([math.radians(90), math.radians(90), 0.0])  # forward flexion 90 deg: arm points at the ceiling when supine
+    r_up = model.solve(q, np.zeros(3), np.zeros(3))
+    r_sup = supine.solve(q, np.zeros(3), np.zeros(3))
+    # upright, flexed arm: gravity moment ~ m g |com|; supine: the arm is vertical, almost no moment
+    arm = model.anatomy.arm
+    assert np.linalg.norm(r_up.required_moment) == pytest.approx(arm.mass * 9.80665 * np.linalg.norm(arm.com), rel=1e-6)
+    assert np.linalg.norm(r_sup.required_moment) < 1e-9
+
+
+def _mirrored_anatomy_file(tmp_path):
+    src = DEFAULT_MODEL_FILE().parent / "anatomy_default.yaml"
+    data = yaml.safe_load(src.read_text())
+    M = np.diag([1.0, 1.0, -1.0])
+    data["side"] = "left"
+    data["scapula"]["R_thorax_scapula_rest"] = (M @ np.array(data["scapula"]["R_thorax_scapula_rest"]) @ M).tolist()
+    data["humeral_head"]["centre_m"] = (M @ np.array(data["humeral_head"]["centre_m"])).tolist()
+    for m in data["muscles"].values():
+        m["origin_m"] = (M @ np.array(m["origin_m"])).tolist()
+        m["insertion_m"] = (M @ np.array(m["insertion_m"])).tolist()
+    out = tmp_path / "left.yaml"
+    out.write_text(yaml.safe_dump(data))
+    return out
+
+
+def test_left_shoulder_mirrors_the_right(model, tmp_path):
+    left_file = _mirrored_anatomy_file(tmp_path)
+    left = ShoulderModel.from_config(left_file, side="left")  # a left shoulder given in left-side coordinates
+    right_from_left = ShoulderModel.from_config(left_file, side="right")  # its mirror image as a right shoulder
+    assert left.anatomy.side == "left"
+    # the file's left coordinates (lateral = negative z) were mirrored into the ISB mirrored frame
+    np.testing.assert_allclose(left.anatomy.origins, model.anatomy.origins, atol=1e-15)
+    q, qd, qdd = random_motion(30, elev=(0.2, 2.5))
+    for k in range(len(q)):
+        a = model.solve(q[k], qd[k], qdd[k])
+        b = left.solve(q[k], qd[k], qdd[k])
+        c = right_from_left.solve(q[k], qd[k], qdd[k])
+        np.testing.assert_allclose(a.muscle_forces, b.muscle_forces, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(a.contact_force, b.contact_force, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(a.muscle_forces, c.muscle_forces, rtol=1e-9, atol=1e-9)
+    # the default (right) anatomy computed as a left shoulder gives the same numbers
+    flipped = ShoulderModel.from_config(side="left")
+    np.testing.assert_allclose(flipped.anatomy.origins, model.anatomy.origins, atol=1e-15)
+    # physically, a left-side file holds the mirror image of the right-side points
+    raw_left = yaml.safe_load(left_file.read_text())
+    assert raw_left["muscles"]["MD"]["insertion_m"][2] == pytest.approx(-model.anatomy.insertions[1, 2], abs=1e-12)
+
+
+def test_outputs_finite_for_extreme_inputs(model):
+    for q in ([0.0, 0.0, 0.0], [0.0, math.pi, 0.0], [10.0, -3.0, 7.0], [0.0, 1e-13, 0.0]):
+        r = model.solve(q, [50.0, -50.0, 30.0], [500.0, 300.0, -800.0])
+        for name, v in r.as_dict().items():
+            assert np.all(np.isfinite(np.asarray(v, dtype=float))), name
+
+
+def test_non_finite_input_is_a_clear_error(model):
+    with pytest.raises(ValueError, match="q must be finite"):
+        model.solve([0.0, float("nan"), 0.0], np.zeros(3), np.zeros(3))
+    with pytest.raises(ValueError, match="qdot must have shape"):
+        model.solve(np.zeros(3), np.zeros(2), np.zeros(3))
+    with pytest.raises(ValueError, match="hand_load_kg"):
+        model.solve(np.zeros(3), np.zeros(3), np.zeros(3), hand_load_kg=-1.0)
+
+
+def test_importing_the_core_does_not_import_ros():
+    code = ("import sys, shoulder_ros.model, shoulder_ros.model.core; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'sensor_msgs', 'std_msgs', "
+            "'geometry_msgs', 'shoulder_msgs', 'rosidl_runtime_py')]; print(bad); sys.exit(1 if bad else 0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr

@@ -1,0 +1,968 @@
+#!/usr/bin/env python3
+"""Derive the default right-shoulder anatomy of shoulder_ros from the thoracoscapular model.
+
+Reads the OpenSim thoracoscapular shoulder model (Seth, Dong, Matias, Delp 2019, Front.
+Neurorobot. 13:90; muscle and joint parameters from the Delft shoulder and elbow model) and
+writes ``config/anatomy_default.yaml`` (schema ``shoulder_ros.anatomy/1``).
+
+* Path points, markers, wrap objects, joint frames and maximum isometric forces are read from
+  the XML with the standard library.
+* OpenSim (``import opensim``) is used only to evaluate the rest pose of the scapula relative
+  to the thorax: the scapulothoracic joint is an ellipsoid joint and is not re-implemented here.
+  The rest posture is the model's default coordinate values.
+
+Usage::
+
+    python tools/derive_anatomy.py [--osim data/reference/thoracoscapular_shoulder.osim]
+                                   [-o config/anatomy_default.yaml] [--check] [--report]
+
+``--check`` derives the anatomy again and compares it with the existing output file (parsed
+values, tight tolerance); it exits with status 1 on any difference. ``--report`` prints, instead
+of writing, the derivation tables used in docs/anatomy.md: frame axes, rest angles, attachment
+points and their distances from the head sphere, and the moment arms of the reference model's
+lines (OpenSim) next to those of the effective straight lines over the head sphere.
+
+See docs/anatomy.md for the derivation and its consequences.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import yaml
+
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEFAULT_OSIM = os.path.join(REPO_ROOT, "data", "reference", "thoracoscapular_shoulder.osim")
+DEFAULT_OUTPUT = os.path.join(REPO_ROOT, "config", "anatomy_default.yaml")
+
+SCHEMA = "shoulder_ros.anatomy/1"
+
+#: Coordinates are rounded to this many decimals of a metre (0.01 mm).
+COORD_DECIMALS = 5
+#: Absolute and relative tolerance of ``--check``.
+CHECK_ATOL = 1e-12
+CHECK_RTOL = 1e-12
+#: Orthonormality tolerance of every frame and rotation matrix.
+ORTHO_TOL = 1e-12
+
+MODEL_CITATION = (
+    "thoracoscapular shoulder model (Seth, Dong, Matias, Delp 2019, Front. Neurorobot. 13:90; "
+    "parameters from the Delft shoulder and elbow model, van der Helm 1994, Klein Breteler et "
+    "al. 1999)"
+)
+
+# ---------------------------------------------------------------------------------------------
+# The six muscle elements of the project and the reference-model lines they are made of.
+# ---------------------------------------------------------------------------------------------
+MUSCLES = [
+    # key, name, reference-model lines, PCSA (cm^2), PCSA source text
+    ("AD", "anterior deltoid", ["DeltoideusClavicle_A"], 8.41,
+     "clavicular deltoid 8.41 cm^2"),
+    ("MD", "middle deltoid", ["DeltoideusScapula_M"], 56.38,
+     "acromial deltoid 56.38 cm^2"),
+    ("PD", "posterior deltoid", ["DeltoideusScapula_P"], 17.19,
+     "scapular deltoid 17.19 cm^2"),
+    ("SS", "supraspinatus", ["Supraspinatus_A", "Supraspinatus_P"], 20.84,
+     "supraspinatus 20.84 cm^2"),
+    ("IS", "infraspinatus and teres minor", ["Infraspinatus_S", "Infraspinatus_I", "TeresMinor"],
+     33.32 + 6.77, "infraspinatus 33.32 cm^2 + teres minor 6.77 cm^2 = 40.09 cm^2"),
+    ("SC", "subscapularis", ["Subscapularis_S", "Subscapularis_M", "Subscapularis_I"], 35.69,
+     "subscapularis 35.69 cm^2"),
+]
+PCSA_CITATION = (
+    "in vivo PCSA estimate of Garner and Pandy 2001 (Comput Methods Biomech Biomed Engin 4:93; "
+    "B.A. Garner, PhD thesis, University of Texas at Austin)"
+)
+
+MAX_STRESS_PA = 9.0e5
+MAX_STRESS_SOURCE = (
+    "maximum muscle stress k = 90 N/cm^2 (9.0e5 Pa), the default of the AnyBody Modeling "
+    "System shoulder model; published values range 25-100 N/cm^2. Sets only the upper bounds "
+    "F <= k PCSA (the load-sharing weights are 1/PCSA^2)."
+)
+
+HEAD_WRAP = "hhead"
+GLENOID_RADIUS_EXCESS_M = 0.0023  # Iannotti et al. 1992
+GLENOID_RETROVERSION_DEG = 1.0  # Churchill et al. 2001: mean version about -1 deg
+GLENOID_INCLINATION_DEG = 4.0  # Churchill et al. 2001: mean superior inclination about 4 deg
+STABILITY_RATIOS = {"anterior": 0.305, "posterior": 0.305, "superior": 0.55, "inferior": 0.55}
+
+# de Leva 1996, J Biomech 29:1223, Table 4 (values in percent and millimetres).
+DE_LEVA = {
+    "upper_arm": {"male": (2.71, 57.72, 281.7), "female": (2.55, 57.54, 275.1),
+                  "gyration": (28.5, 26.9, 15.8)},
+    "forearm": {"male": (1.62, 45.74, 268.9), "female": (1.38, 45.59, 264.3),
+                "gyration": (27.6, 26.5, 12.1)},
+    "hand": {"male": (0.61, 79.00, 86.2), "female": (0.56, 74.74, 78.0),
+             "gyration": (62.8, 51.3, 40.1)},
+}
+DEFAULT_SEX = "male"
+DEFAULT_BODY_MASS_KG = 75.0
+
+THORAX_MARKERS = ("IJ", "C7", "PX", "T8")
+SCAPULA_MARKERS = ("AA", "TS", "AI")
+HUMERUS_MARKERS = ("GH", "EL", "EM")
+GH_JOINT = "GlenoHumeral"
+ST_JOINT = "scapulothoracic"
+
+
+class DerivationError(RuntimeError):
+    """The reference model does not have the structure the derivation relies on."""
+
+
+# ---------------------------------------------------------------------------------------------
+# XML parsing (standard library only)
+# ---------------------------------------------------------------------------------------------
+def _vec(text: str | None) -> np.ndarray:
+    if text is None:
+        raise DerivationError("missing vector")
+    values = [float(v) for v in text.split()]
+    if len(values) != 3:
+        raise DerivationError(f"expected 3 numbers, got {text!r}")
+    return np.array(values)
+
+
+def _body_name(socket: str | None) -> str:
+    """'/bodyset/scapula' -> 'scapula'."""
+    if not socket:
+        raise DerivationError("missing socket_parent_frame")
+    return socket.strip().rstrip("/").split("/")[-1]
+
+
+def parse_osim(path: str) -> dict:
+    """Read the parts of the model file the derivation needs."""
+    root = ET.parse(path).getroot()
+    model = root.find("Model")
+    if model is None:
+        raise DerivationError(f"{path}: no <Model> element")
+    out: dict = {"model_name": model.get("name"), "markers": {}, "muscles": {},
+                 "wraps": {}, "joints": {}}
+
+    marker_set = model.find("MarkerSet/objects")
+    for m in marker_set if marker_set is not None else []:
+        out["markers"][m.get("name")] = (_body_name(m.findtext("socket_parent_frame")),
+                                         _vec(m.findtext("location")))
+
+    for body in model.iterfind("BodySet/objects/Body"):
+        for wrap in body.iterfind("WrapObjectSet/objects/*"):
+            entry = {"body": body.get("name"), "type": wrap.tag,
+                     "translation": _vec(wrap.findtext("translation")),
+                     "rotation": _vec(wrap.findtext("xyz_body_rotation"))}
+            if wrap.findtext("radius") is not None:
+                entry["radius"] = float(wrap.findtext("radius"))
+            out["wraps"][wrap.get("name")] = entry
+
+    for joint in model.iterfind("JointSet/objects/*"):
+        frames = {}
+        for frame in joint.iterfind("frames/PhysicalOffsetFrame"):
+            frames[frame.get("name")] = {
+                "body": _body_name(frame.findtext("socket_parent")),
+                "translation": _vec(frame.findtext("translation")),
+                "orientation": _vec(frame.findtext("orientation")),
+            }
+        translations = []
+        for axis in joint.iterfind("SpatialTransform/TransformAxis"):
+            if axis.get("name", "").startswith("translation"):
+                translations.append({
+                    "coordinates": (axis.findtext("coordinates") or "").split(),
+                    "constants": [float(c.text) for c in axis.iter("value")],
+                })
+        coords = {c.get("name"): float(c.findtext("default_value"))
+                  for c in joint.iterfind("coordinates/Coordinate")}
+        out["joints"][joint.get("name")] = {
+            "type": joint.tag, "parent": joint.findtext("socket_parent_frame"),
+            "child": joint.findtext("socket_child_frame"), "frames": frames,
+            "translations": translations, "coordinates": coords,
+        }
+
+    for muscle in model.iterfind("ForceSet/objects/*"):
+        points = muscle.find("GeometryPath/PathPointSet/objects")
+        if points is None:
+            continue
+        pts = []
+        for p in points:
+            loc = p.findtext("location")
+            pts.append({"name": p.get("name"), "type": p.tag,
+                        "body": _body_name(p.findtext("socket_parent_frame")),
+                        "location": _vec(loc) if loc is not None else None})
+        out["muscles"][muscle.get("name")] = {
+            "type": muscle.tag,
+            "max_isometric_force": float(muscle.findtext("max_isometric_force")),
+            "points": pts,
+            "wraps": [w.findtext("wrap_object")
+                      for w in muscle.iterfind("GeometryPath/PathWrapSet/objects/PathWrap")],
+        }
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# ISB frames (Wu et al. 2005, J Biomech 38:981)
+# ---------------------------------------------------------------------------------------------
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    if n < 1e-12:
+        raise DerivationError("degenerate axis")
+    return v / n
+
+
+def check_rotation(R: np.ndarray, what: str, tol: float = ORTHO_TOL) -> None:
+    """Raise unless R is a proper rotation (orthonormal, det +1) to ``tol``."""
+    R = np.asarray(R, dtype=float)
+    err = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    det = float(np.linalg.det(R))
+    if err > tol or abs(det - 1.0) > tol:
+        raise DerivationError(f"{what} is not a rotation: |R^T R - I| = {err:.3e}, det = {det}")
+
+
+def _frame(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Columns x, y, z, re-orthonormalised (the inputs are orthogonal by construction)."""
+    R = np.column_stack([x, y, z])
+    u, _, vt = np.linalg.svd(R)
+    R = u @ vt
+    check_rotation(R, "frame")
+    return R
+
+
+def isb_thorax(markers: dict) -> np.ndarray:
+    """ISB thorax axes (columns X, Y, Z) in the osim thorax body frame."""
+    ij, c7, px, t8 = (markers[n][1] for n in THORAX_MARKERS)
+    upper, lower = (ij + c7) / 2.0, (px + t8) / 2.0
+    y = _unit(upper - lower)
+    z = _unit(np.cross(c7 - ij, lower - ij))
+    if z[2] < 0.0:  # pointing to the right (lateral for the right side): +Z of the osim body
+        z = -z
+    x = _unit(np.cross(y, z))
+    return _frame(x, y, np.cross(x, y))
+
+
+def isb_scapula(markers: dict) -> np.ndarray:
+    """ISB scapula axes (columns X, Y, Z) in the osim scapula body frame."""
+    aa, ts, ai = (markers[n][1] for n in SCAPULA_MARKERS)
+    z = _unit(aa - ts)
+    x = _unit(np.cross(ai - aa, ts - aa))
+    if x[0] < 0.0:  # anterior: along +X of the osim body
+        x = -x
+    y = _unit(np.cross(z, x))
+    return _frame(x, y, z)
+
+
+def isb_humerus(markers: dict) -> np.ndarray:
+    """ISB humerus axes (option 1; columns X, Y, Z) in the osim humerus body frame."""
+    gh, el, em = (markers[n][1] for n in HUMERUS_MARKERS)
+    y = _unit(gh - (el + em) / 2.0)
+    x = _unit(np.cross(el - gh, em - gh))
+    if x[0] < 0.0:  # anterior: along +X of the osim body
+        x = -x
+    z = _unit(np.cross(x, y))
+    return _frame(x, y, z)
+
+
+def yxz_angles_deg(R: np.ndarray) -> tuple[float, float, float]:
+    """Angles (a, b, c) in degrees with R = Ry(a) Rx(b) Rz(c) (ISB scapulothoracic sequence)."""
+    a = math.atan2(R[0, 2], R[2, 2])
+    b = math.asin(max(-1.0, min(1.0, -R[1, 2])))
+    c = math.atan2(R[1, 0], R[1, 1])
+    return math.degrees(a), math.degrees(b), math.degrees(c)
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+# ---------------------------------------------------------------------------------------------
+# Rest pose with OpenSim
+# ---------------------------------------------------------------------------------------------
+def import_opensim():
+    """Import OpenSim with its console logging reduced to errors."""
+    import opensim  # noqa: PLC0415  (optional heavy dependency, imported on demand)
+
+    try:
+        opensim.Logger.setLevelString("error")
+    except AttributeError:  # older bindings
+        pass
+    return opensim
+
+
+def _mat(rot) -> np.ndarray:
+    return np.array([[rot.get(i, j) for j in range(3)] for i in range(3)])
+
+
+def _v3(vec) -> np.ndarray:
+    return np.array([vec.get(i) for i in range(3)])
+
+
+def default_pose(osim_path: str) -> dict:
+    """Relative transforms at the model's default coordinate values, evaluated by OpenSim.
+
+    Returns R_thorax_scapula (osim bodies: v_thorax = R v_scapula), the clavicle-to-scapula
+    transform, the coordinate values and the violation of the model's constraints (the
+    coordinates are set to their defaults without assembling, so the constraints are not
+    enforced: the rest posture is exactly the default coordinates).
+    """
+    osim = import_opensim()
+    model = osim.Model(osim_path)
+    state = model.initSystem()
+    coords = model.getCoordinateSet()
+    values = {}
+    for i in range(coords.getSize()):
+        c = coords.get(i)
+        c.setValue(state, c.getDefaultValue(), False)
+        values[c.getName()] = c.getDefaultValue()
+    model.realizePosition(state)
+    bodies = model.getBodySet()
+    thorax, scapula, clavicle = (bodies.get(n) for n in ("thorax", "scapula", "clavicle"))
+    x_ts = scapula.findTransformBetween(state, thorax)  # X_thorax_scapula
+    x_sc = clavicle.findTransformBetween(state, scapula)  # X_scapula_clavicle
+    violations = {}
+    root = ET.parse(osim_path).getroot()
+    for con in root.iterfind("Model/ConstraintSet/objects/PointConstraint"):
+        ends = []
+        for k in ("1", "2"):
+            body = bodies.get(_body_name(con.findtext(f"socket_body_{k}")))
+            loc = osim.Vec3(*_vec(con.findtext(f"location_body_{k}")))
+            ends.append(_v3(body.findStationLocationInGround(state, loc)))
+        violations[con.get("name")] = float(np.linalg.norm(ends[0] - ends[1]))
+    return {
+        "R_thorax_scapula": _mat(x_ts.R()),
+        "p_thorax_scapula": _v3(x_ts.p()),
+        "R_scapula_clavicle": _mat(x_sc.R()),
+        "p_scapula_clavicle": _v3(x_sc.p()),
+        "coordinates": values,
+        "constraint_violation_m": violations,
+        "opensim_version": getattr(osim, "__version__", "unknown"),
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# Derivation
+# ---------------------------------------------------------------------------------------------
+def _round(v, decimals: int = COORD_DECIMALS):
+    out = [round(float(x), decimals) + 0.0 for x in np.ravel(v)]  # + 0.0 turns -0.0 into 0.0
+    return out if np.ndim(v) else out[0]
+
+
+def _mm(v) -> str:
+    return ", ".join(f"{1000.0 * x:.2f}" for x in v)
+
+
+def effective_points(line: dict, name: str) -> tuple[dict, dict]:
+    """(origin point, insertion point) of a reference-model line.
+
+    Origin: the last path point on the scapula or clavicle before the first humerus point.
+    Insertion: the last path point, which must lie on the humerus.
+    """
+    pts = line["points"]
+    first_hum = next((i for i, p in enumerate(pts) if p["body"] == "humerus"), None)
+    if first_hum is None or first_hum == 0:
+        raise DerivationError(f"{name}: no humerus point after a scapula/clavicle point")
+    origin = pts[first_hum - 1]
+    insertion = pts[-1]
+    if origin["body"] not in ("scapula", "clavicle"):
+        raise DerivationError(f"{name}: point before the humerus is on {origin['body']}")
+    if insertion["body"] != "humerus":
+        raise DerivationError(f"{name}: last point is on {insertion['body']}, not the humerus")
+    for p in (origin, insertion):
+        if p["type"] != "PathPoint" or p["location"] is None:
+            raise DerivationError(f"{name}: effective point {p['name']} is a {p['type']}")
+    return origin, insertion
+
+
+def _rel(path: str) -> str:
+    """Path for the generated text: relative to the repository if inside it, else the name."""
+    full = os.path.abspath(path)
+    if full.startswith(REPO_ROOT + os.sep):
+        return os.path.relpath(full, REPO_ROOT).replace(os.sep, "/")
+    return os.path.basename(full)
+
+
+def derive(osim_path: str = DEFAULT_OSIM, pose: dict | None = None) -> tuple[dict, dict]:
+    """Return (anatomy, report): the YAML content and the derivation details for the docs."""
+    data = parse_osim(osim_path)
+    if pose is None:
+        pose = default_pose(osim_path)
+    osim_name = _rel(osim_path)
+    markers = data["markers"]
+    for name in THORAX_MARKERS + SCAPULA_MARKERS + HUMERUS_MARKERS:
+        if name not in markers:
+            raise DerivationError(f"marker {name} missing")
+    for names, body in ((THORAX_MARKERS, "thorax"), (SCAPULA_MARKERS, "scapula"),
+                        (HUMERUS_MARKERS, "humerus")):
+        for n in names:
+            if markers[n][0] != body:
+                raise DerivationError(f"marker {n} is on {markers[n][0]}, expected {body}")
+
+    # Frames: columns are the project axes expressed in the osim body frame.
+    R_T = isb_thorax(markers)
+    R_S = isb_scapula(markers)
+    R_H = isb_humerus(markers)
+
+    # Joint centre: location of the glenohumeral joint's parent frame in the scapula body; the
+    # joint's child frame is the humerus body origin and the joint has no translation.
+    gh = data["joints"].get(GH_JOINT)
+    if gh is None:
+        raise DerivationError(f"joint {GH_JOINT} missing")
+    parent, child = gh["frames"][gh["parent"]], gh["frames"][gh["child"]]
+    if parent["body"] != "scapula" or child["body"] != "humerus":
+        raise DerivationError(f"{GH_JOINT} does not connect scapula to humerus")
+    if np.any(child["translation"] != 0.0):
+        raise DerivationError(f"{GH_JOINT} child frame is not at the humerus origin")
+    for t in gh["translations"]:
+        if t["coordinates"] or any(c != 0.0 for c in t["constants"]):
+            raise DerivationError(f"{GH_JOINT} has a translation")
+    c_scap = parent["translation"]  # joint centre, osim scapula body frame
+    gh_marker = markers["GH"][1]
+    gh_offset = float(np.linalg.norm(gh_marker - child["translation"]))
+    if gh_offset > 1e-9:
+        raise DerivationError(f"marker GH is {gh_offset} m from the joint centre")
+
+    # Humeral head sphere.
+    head = data["wraps"].get(HEAD_WRAP)
+    if head is None or head["type"] != "WrapSphere" or head["body"] != "humerus":
+        raise DerivationError(f"WrapSphere {HEAD_WRAP} on the humerus missing")
+    head_radius = head["radius"]
+    head_centre = R_H.T @ (head["translation"] - child["translation"])
+    head_offset = float(np.linalg.norm(head_centre))
+
+    # Rest orientation of the scapula in the thorax (project frames).
+    check_rotation(pose["R_thorax_scapula"], "R_thorax_scapula (osim)", 1e-9)
+    R_rest = R_T.T @ pose["R_thorax_scapula"] @ R_S
+    u, _, vt = np.linalg.svd(R_rest)
+    R_rest = u @ vt
+    check_rotation(R_rest, "R_thorax_scapula_rest")
+    angles_isb = yxz_angles_deg(R_rest)
+    angles_osim = yxz_angles_deg(pose["R_thorax_scapula"] @ R_S)
+    for ang, R in ((angles_isb, R_rest), (angles_osim, pose["R_thorax_scapula"] @ R_S)):
+        a, b, c = (math.radians(x) for x in ang)
+        Rc = rot_y(a) @ rot_x(b) @ rot_z(c)
+        if np.max(np.abs(Rc - R)) > 1e-9:
+            raise DerivationError("YXZ decomposition failed")
+    st_coords = data["joints"][ST_JOINT]["coordinates"]
+
+    # Muscles.
+    muscles = {}
+    report_lines = []
+    for key, label, lines, pcsa_cm2, pcsa_text in MUSCLES:
+        weights, origins, insertions, parts = [], [], [], []
+        for lname in lines:
+            line = data["muscles"].get(lname)
+            if line is None:
+                raise DerivationError(f"muscle line {lname} missing")
+            o, i = effective_points(line, lname)
+            if o["body"] == "clavicle":
+                o_scap = pose["R_scapula_clavicle"] @ o["location"] + pose["p_scapula_clavicle"]
+                where = "on the clavicle, carried into the scapula at the rest pose"
+            else:
+                o_scap = o["location"]
+                where = "on the scapula"
+            o_proj = R_S.T @ (o_scap - c_scap)
+            i_proj = R_H.T @ (i["location"] - child["translation"])
+            w = line["max_isometric_force"]
+            weights.append(w)
+            origins.append(o_proj)
+            insertions.append(i_proj)
+            dropped = [p["name"] for p in line["points"] if p is not o and p is not i]
+            parts.append(
+                f"{lname} (origin {o['name']} {where}, insertion {i['name']} on the humerus, "
+                f"weight max_isometric_force {w:g} N"
+                + (f"; path points not used: {', '.join(dropped)}" if dropped else "")
+                + (f"; wrap objects not used: {', '.join(line['wraps'])}" if line["wraps"] else "")
+                + ")")
+            report_lines.append({"muscle": key, "line": lname, "origin_point": o["name"],
+                                 "origin_body": o["body"], "insertion_point": i["name"],
+                                 "weight": w, "origin": o_proj, "insertion": i_proj,
+                                 "wraps": line["wraps"], "dropped": dropped})
+        wts = np.array(weights) / sum(weights)
+        origin = np.sum(wts[:, None] * np.array(origins), axis=0)
+        insertion = np.sum(wts[:, None] * np.array(insertions), axis=0)
+        combine = (" + ".join(parts) + "; origin and insertion are the max_isometric_force-"
+                   "weighted means of the constituents' points" if len(lines) > 1 else parts[0])
+        geometry = (f"{MODEL_CITATION}, file {osim_name}: {combine}. Origin in the scapula frame "
+                    f"(relative to the joint centre), insertion in the humerus frame; "
+                    f"straight line from origin to insertion, wrapping only over the "
+                    f"humeral-head sphere.")
+        muscles[key] = {
+            "name": label,
+            "origin_m": _round(origin),
+            "insertion_m": _round(insertion),
+            "pcsa_m2": round(pcsa_cm2 * 1e-4, 10),
+            "source": {"geometry": geometry, "pcsa": f"{PCSA_CITATION}: {pcsa_text}"},
+        }
+        report_lines.append({"muscle": key, "line": "(combined)" if len(lines) > 1 else None,
+                             "origin": origin, "insertion": insertion})
+
+    # Glenoid.
+    glenoid_radius = head_radius + GLENOID_RADIUS_EXCESS_M
+    angles = {d: round(math.degrees(math.atan(r)), 1) for d, r in STABILITY_RATIOS.items()}
+
+    # Arm (de Leva 1996).
+    segments = {}
+    for seg, vals in DE_LEVA.items():
+        entry = {}
+        for sex in ("male", "female"):
+            mass, com, length = vals[sex]
+            entry[sex] = {"mass_fraction": round(mass / 100.0, 6),
+                          "com_fraction": round(com / 100.0, 6),
+                          "length_m": round(length / 1000.0, 6)}
+        g = vals["gyration"]
+        entry["gyration_fractions"] = {"sagittal": round(g[0] / 100.0, 6),
+                                       "frontal": round(g[1] / 100.0, 6),
+                                       "longitudinal": round(g[2] / 100.0, 6)}
+        segments[seg] = entry
+    arm_length = round(sum(DE_LEVA[s][DEFAULT_SEX][2] for s in DE_LEVA) / 1000.0, 6)
+
+    st_text = ", ".join(f"{n} {v:.6g}" for n, v in st_coords.items())
+    R_rows = [[float(x) for x in row] for row in R_rest]
+
+    anatomy = {
+        "schema": SCHEMA,
+        "name": "thoracoscapular shoulder model (Seth et al. 2019), right side, default posture",
+        "side": "right",
+        "geometry_scale": 1.0,
+        "frames": {
+            "thorax": ("ISB thorax frame (Wu et al. 2005, J Biomech 38:981) from markers IJ, C7, "
+                       "PX, T8: Y from midpoint(PX,T8) to midpoint(IJ,C7) (superior); Z normal "
+                       "to the plane through IJ, C7 and midpoint(PX,T8), pointing right "
+                       "(lateral); X = Y x Z (anterior). Only its orientation is used."),
+            "scapula": ("ISB scapula frame (Wu et al. 2005) from markers AA, TS, AI: Z from TS "
+                        "to AA (lateral); X normal to the plane (AI, AA, TS), pointing anterior; "
+                        "Y = Z x X (superior); origin moved to the glenohumeral joint centre. "
+                        "Muscle origins are given in this frame."),
+            "humerus": ("ISB humerus frame, option 1 (Wu et al. 2005), from markers GH, EL, EM: "
+                        "Y from midpoint(EL,EM) to GH (proximal); X normal to the plane (EL, EM, "
+                        "GH), pointing anterior; Z = X x Y (lateral); origin at the glenohumeral "
+                        "joint centre (marker GH). Muscle insertions and the head centre are "
+                        "given in this frame."),
+            "glenoid": ("origin at the joint centre; Z = outward normal of the fossa (towards "
+                        "the humeral head), the scapula Z axis turned posteriorly by "
+                        "retroversion_deg and superiorly by inclination_deg: Z = (-sin(rv) "
+                        "cos(inc), sin(inc), cos(rv) cos(inc)) in the scapula frame; Y = the "
+                        "scapula Y axis made orthogonal to Z (superior); X = Y x Z (anterior)."),
+        },
+        "scapula": {
+            "R_thorax_scapula_rest": R_rows,
+            "source": (
+                f"{MODEL_CITATION}, file {osim_name}: orientation of the scapula frame in the "
+                f"thorax frame (columns = scapula axes in thorax coordinates, v_thorax = R "
+                f"v_scapula), evaluated with OpenSim at the model's default scapulothoracic "
+                f"coordinates (ellipsoid joint '{ST_JOINT}': {st_text} rad), taken as the rest "
+                f"posture. ISB YXZ angles: {angles_isb[0]:.1f} deg about Y "
+                f"(positive = protraction), {angles_isb[1]:.1f} deg about X' (negative = "
+                f"upward rotation), {angles_isb[2]:.1f} deg about Z'' (positive = posterior "
+                f"tilt)."),
+        },
+        "humeral_head": {
+            "radius_m": _round(head_radius),
+            "centre_m": _round(head_centre),
+            "source": (f"{MODEL_CITATION}, file {osim_name}: WrapSphere '{HEAD_WRAP}' on the "
+                       f"humerus (radius {1000 * head_radius:.2f} mm, centre = its translation, "
+                       f"{head_offset * 1000:.2f} mm from the joint centre), centre in the "
+                       f"humerus frame."),
+        },
+        "glenoid": {
+            "radius_m": _round(glenoid_radius),
+            "retroversion_deg": GLENOID_RETROVERSION_DEG,
+            "inclination_deg": GLENOID_INCLINATION_DEG,
+            "balance_stability_angles_deg": angles,
+            "source": {
+                "radius": ("humeral head radius + 2.3 mm: the glenoid's radius of curvature is "
+                           "about 2.3 mm larger than the head's (Iannotti et al. 1992, J Bone "
+                           "Joint Surg Am 74-A:491); concentric with the head sphere."),
+                "orientation": ("relative to the ISB scapula frame: retroversion 1 deg, "
+                                "superior inclination 4 deg, the mean version (about -1 deg, "
+                                "i.e. 1 deg of retroversion) and mean inclination (about 4 deg) "
+                                "of 344 scapulae in Churchill et al. 2001 (J Shoulder Elbow "
+                                "Surg 10:327)."),
+                "balance_stability_angles": (
+                    "arctan(stability ratio), rounded to 0.1 deg, with the midpoints of the "
+                    "ranges of the intact joint's stability ratios used in shoulder models "
+                    "(Lippitt and Matsen 1993, Clin Orthop 291:20; Lippitt et al. 1993, J "
+                    "Shoulder Elbow Surg 2:27): " + ", ".join(
+                        f"{d} {r:g}" for d, r in STABILITY_RATIOS.items()) + "."),
+            },
+        },
+        "max_stress_pa": MAX_STRESS_PA,
+        "max_stress_source": MAX_STRESS_SOURCE,
+        "muscles": muscles,
+        "arm": {
+            "sex": DEFAULT_SEX,
+            "body_mass_kg": DEFAULT_BODY_MASS_KG,
+            "arm_length_m": arm_length,
+            "source": ("de Leva 1996 (J Biomech 29:1223, Table 4): segment mass as a fraction of "
+                       "body mass, centre of mass as a fraction of segment length from the "
+                       "proximal end, radii of gyration as fractions of segment length about "
+                       "the sagittal, frontal and longitudinal axes (the male radii, used for "
+                       "both sexes), mean segment lengths; straight arm. Default subject: male, "
+                       "75 kg, arm length = sum of the mean male upper arm, forearm and hand "
+                       "lengths."),
+            "segments": segments,
+        },
+    }
+
+    report = {
+        "osim": osim_name, "R_T": R_T, "R_S": R_S, "R_H": R_H, "c_scap": c_scap,
+        "gh_marker": gh_marker, "gh_offset": gh_offset, "head_radius": head_radius,
+        "head_centre": head_centre, "head_translation": head["translation"],
+        "R_rest": R_rest, "angles_isb": angles_isb, "angles_osim": angles_osim,
+        "st_coords": st_coords, "pose": pose, "lines": report_lines,
+    }
+    return anatomy, report
+
+
+# ---------------------------------------------------------------------------------------------
+# YAML output
+# ---------------------------------------------------------------------------------------------
+def _fmt_float(x: float) -> str:
+    """Shortest round-trip repr that YAML 1.1 (PyYAML) and 1.2 both read as a float."""
+    x = float(x) + 0.0
+    if not math.isfinite(x):
+        raise ValueError("non-finite value")
+    s = repr(x)
+    if "e" in s:
+        mant, exp = s.split("e")
+        if "." not in mant:
+            mant += ".0"
+        if exp[0] not in "+-":
+            exp = "+" + exp
+        s = f"{mant}e{exp}"
+    elif "." not in s:
+        s += ".0"
+    return s
+
+
+def _scalar(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float, np.floating, np.integer)):
+        return _fmt_float(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    raise TypeError(f"cannot write {type(v)}")
+
+
+def _flow(v) -> str:
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {_flow(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_flow(x) for x in v) + "]"
+    return _scalar(v)
+
+
+COMMENTS = {
+    "frames": "descriptions of the frames used below",
+    "muscles": "order: AD, MD, PD, SS, IS, SC",
+    "origin_m": "scapula frame, relative to the joint centre",
+    "insertion_m": "humerus frame",
+    "centre_m": "humerus frame",
+    "R_thorax_scapula_rest": "rows; v_thorax = R v_scapula",
+}
+
+
+def _emit(obj: dict, indent: int, lines: list) -> None:
+    pad = "  " * indent
+    for k, v in obj.items():
+        comment = f"  # {COMMENTS[k]}" if k in COMMENTS else ""
+        if isinstance(v, dict):
+            flow = _flow(v)
+            if all(not isinstance(x, (dict, list, str)) for x in v.values()) and len(flow) < 90:
+                lines.append(f"{pad}{k}: {flow}{comment}")
+            else:
+                lines.append(f"{pad}{k}:{comment}")
+                _emit(v, indent + 1, lines)
+        elif isinstance(v, list) and v and isinstance(v[0], list):
+            lines.append(f"{pad}{k}:{comment}")
+            for row in v:
+                lines.append(f"{pad}  - {_flow(row)}")
+        else:
+            lines.append(f"{pad}{k}: {_flow(v)}{comment}")
+
+
+def to_yaml(anatomy: dict, osim_name: str) -> str:
+    header = [
+        "# Default right-shoulder anatomy of shoulder_ros (schema shoulder_ros.anatomy/1).",
+        f"# GENERATED by tools/derive_anatomy.py from {osim_name}: do not edit by hand.",
+        "# Regenerate:  python tools/derive_anatomy.py -o config/anatomy_default.yaml",
+        "# Verify:      python tools/derive_anatomy.py --check",
+        "# SI units (m, m^2, Pa, kg); angles in degrees where the key says _deg.",
+        "# Derivation and frames: docs/anatomy.md. A subject's own anatomy uses the same schema.",
+    ]
+    lines: list = []
+    _emit(anatomy, 0, lines)
+    text = "\n".join(header + lines) + "\n"
+    if compare(yaml.safe_load(text), anatomy, atol=0.0, rtol=0.0):
+        raise DerivationError("YAML round trip changed the values")
+    return text
+
+
+def compare(a, b, path: str = "", atol: float = CHECK_ATOL, rtol: float = CHECK_RTOL) -> list:
+    """Differences between two parsed anatomies (numbers within tolerance, rest exact)."""
+    diffs = []
+    num = (int, float, np.floating, np.integer)
+    if isinstance(a, dict) and isinstance(b, dict):
+        if list(a.keys()) != list(b.keys()):
+            diffs.append(f"{path or '/'}: keys {list(a.keys())} != {list(b.keys())}")
+        for k in a:
+            if k in b:
+                diffs += compare(a[k], b[k], f"{path}/{k}", atol, rtol)
+    elif isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            diffs.append(f"{path}: length {len(a)} != {len(b)}")
+        else:
+            for i, (x, y) in enumerate(zip(a, b)):
+                diffs += compare(x, y, f"{path}[{i}]", atol, rtol)
+    elif (isinstance(a, num) and not isinstance(a, bool)
+          and isinstance(b, num) and not isinstance(b, bool)):
+        if abs(float(a) - float(b)) > atol + rtol * abs(float(b)):
+            diffs.append(f"{path}: {a!r} != {b!r}")
+    elif a != b or type(a) is not type(b):
+        diffs.append(f"{path}: {a!r} != {b!r}")
+    return diffs
+
+
+# ---------------------------------------------------------------------------------------------
+# Report for the documentation
+# ---------------------------------------------------------------------------------------------
+def report_markdown(report: dict, anatomy: dict) -> str:
+    out = []
+    ax = "XYZ"
+    out.append("Frame axes in the osim body frames (unit vectors):\n")
+    out.append("| frame | body | X | Y | Z |")
+    out.append("|---|---|---|---|---|")
+    for label, key, body in (("thorax", "R_T", "thorax"), ("scapula", "R_S", "scapula"),
+                             ("humerus", "R_H", "humerus")):
+        R = report[key]
+        cols = ["(" + ", ".join(f"{v:+.6f}" for v in R[:, j]) + ")" for j in range(3)]
+        out.append(f"| {label} | {body} | " + " | ".join(cols) + " |")
+    out.append("")
+    out.append(f"Joint centre in the osim scapula body: ({_mm(report['c_scap'])}) mm; "
+               f"marker GH in the humerus body: ({_mm(report['gh_marker'])}) mm "
+               f"(offset from the joint centre {report['gh_offset']:.1e} m).")
+    out.append(f"Head sphere '{HEAD_WRAP}': radius {1000 * report['head_radius']:.2f} mm, "
+               f"centre ({_mm(report['head_translation'])}) mm in the humerus body = "
+               f"({_mm(report['head_centre'])}) mm in the humerus frame, "
+               f"{1000 * np.linalg.norm(report['head_centre']):.2f} mm from the joint centre.")
+    out.append("")
+    a, b, c = report["angles_isb"]
+    ao, bo, co = report["angles_osim"]
+    out.append("Rest orientation of the scapula, ISB YXZ angles (deg):\n")
+    out.append("| relative to | about Y (+ protraction) | about X' (- upward rotation) | "
+               "about Z'' (+ posterior tilt) |")
+    out.append("|---|---|---|---|")
+    out.append(f"| ISB thorax frame | {a:.2f} | {b:.2f} | {c:.2f} |")
+    out.append(f"| osim thorax body | {ao:.2f} | {bo:.2f} | {co:.2f} |")
+    out.append("")
+    out.append("R_thorax_scapula_rest (rows):\n")
+    for row in report["R_rest"]:
+        out.append("    [" + ", ".join(f"{v:+.9f}" for v in row) + "]")
+    out.append("")
+    viol = report["pose"]["constraint_violation_m"]
+    out.append("Constraint violation at the default coordinates: " + ", ".join(
+        f"{k} {1000 * v:.2f} mm" for k, v in viol.items()) + f" (OpenSim "
+        f"{report['pose']['opensim_version']}).")
+    out.append("")
+    r = report["head_radius"]
+    cc = report["head_centre"]
+    cn = float(np.linalg.norm(cc))
+    out.append("Attachment points (mm; origins in the scapula frame, insertions in the humerus "
+               "frame) and their distances from the head-sphere centre. The origin's distance "
+               "from the sphere centre depends on the humeral orientation: |o| - |c| ... "
+               f"|o| + |c| with |c| = {1000 * cn:.2f} mm; sphere radius {1000 * r:.2f} mm.\n")
+    out.append("| element | line | origin point | origin (mm) | \\|o\\| from joint centre | "
+               "from sphere centre | insertion point | insertion (mm) | \\|i\\| from joint "
+               "centre | from sphere centre | inside sphere |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|---|")
+    for ln in report["lines"]:
+        if ln["line"] is None:
+            continue
+        o, i = ln["origin"], ln["insertion"]
+        on = float(np.linalg.norm(o))
+        di = float(np.linalg.norm(i - cc))
+        inside = "yes" if di < r else "no"
+        o_inside = " (can be inside)" if on - cn < r else ""
+        out.append(
+            f"| {ln['muscle']} | {ln['line']} | {ln.get('origin_point', '')} | {_mm(o)} | "
+            f"{1000 * on:.2f} | {1000 * (on - cn):.2f}-{1000 * (on + cn):.2f}{o_inside} | "
+            f"{ln.get('insertion_point', '')} | {_mm(i)} | {1000 * np.linalg.norm(i):.2f} | "
+            f"{1000 * di:.2f} | {inside} |")
+    out.append("")
+    out.append("Combined elements as written (rounded to 0.01 mm):\n")
+    out.append("| element | origin (mm) | insertion (mm) | PCSA (cm^2) | insertion from sphere "
+               "centre (mm) | inside |")
+    out.append("|---|---|---|---|---|---|")
+    for key, m in anatomy["muscles"].items():
+        i = np.array(m["insertion_m"])
+        di = float(np.linalg.norm(i - np.array(anatomy["humeral_head"]["centre_m"])))
+        out.append(f"| {key} | {_mm(m['origin_m'])} | {_mm(m['insertion_m'])} | "
+                   f"{m['pcsa_m2'] * 1e4:.2f} | {1000 * di:.2f} | "
+                   f"{'yes' if di < anatomy['humeral_head']['radius_m'] else 'no'} |")
+    out.append("")
+    out.append("Reference-model lines with their wrap objects and unused path points:\n")
+    for ln in report["lines"]:
+        if ln["line"] in (None, "(combined)"):
+            continue
+        out.append(f"- {ln['line']} ({ln['muscle']}): wraps {', '.join(ln['wraps']) or 'none'}; "
+                   f"unused points {', '.join(ln['dropped']) or 'none'}; origin body "
+                   f"{ln['origin_body']}")
+    return "\n".join(out) + "\n"
+
+
+def _sphere_path_length(o: np.ndarray, i: np.ndarray, c: np.ndarray, r: float) -> float:
+    """Length of the shortest path from o to i around a sphere (centre c, radius r).
+
+    Straight when the segment misses the sphere, otherwise tangent lines plus a great-circle
+    arc in the plane through o, i and c. An end inside the sphere is first projected radially
+    onto its surface. Used only for the moment-arm comparison in the report.
+    """
+    a, b = o - c, i - c
+    da, db = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    if da < r:
+        a, da = a * (r / da), r
+    if db < r:
+        b, db = b * (r / db), r
+    d = a - b
+    t = -float(b @ d) / float(d @ d)
+    if not (0.0 < t < 1.0 and np.linalg.norm(b + t * d) < r):
+        return float(np.linalg.norm(a - b))
+    angle = math.acos(max(-1.0, min(1.0, float(a @ b) / (da * db))))
+    arc = angle - math.acos(min(1.0, r / da)) - math.acos(min(1.0, r / db))
+    if arc <= 0.0:
+        return float(np.linalg.norm(a - b))
+    return math.sqrt(da * da - r * r) + math.sqrt(db * db - r * r) + r * arc
+
+
+def moment_arm_comparison(osim_path: str, elevations_deg=(15.0, 45.0, 90.0, 120.0),
+                          plane_deg: float = 0.0, coordinate: str = "shoulder_elv") -> list:
+    """OpenSim moment arms of the reference lines against the effective straight lines.
+
+    At the model's default coordinates with the glenohumeral coordinates replaced by
+    plane_elv = ``plane_deg``, shoulder_elv = each elevation and axial_rot = 0, returns rows
+    (line, elevation, OpenSim moment arm, estimate) in metres. The estimate is -dL/dq of the
+    path from the effective origin to the effective insertion around the 'hhead' sphere only.
+    """
+    osim = import_opensim()
+    data = parse_osim(osim_path)
+    model = osim.Model(osim_path)
+    state = model.initSystem()
+    coords = model.getCoordinateSet()
+    for k in range(coords.getSize()):
+        c = coords.get(k)
+        c.setValue(state, c.getDefaultValue(), False)
+    scapula, humerus = (model.getBodySet().get(n) for n in ("scapula", "humerus"))
+    head = data["wraps"][HEAD_WRAP]
+    muscles = model.getMuscles()
+
+    def set_pose(q: dict):
+        for n, v in q.items():
+            coords.get(n).setValue(state, v, False)
+        model.realizePosition(state)
+        x = humerus.findTransformBetween(state, scapula)
+        return _mat(x.R()), _v3(x.p())
+
+    rows = []
+    h = 1e-6
+    for elv in elevations_deg:
+        base = {"plane_elv": math.radians(plane_deg), "shoulder_elv": math.radians(elv),
+                "axial_rot": 0.0}
+        for _, _, lines, _, _ in MUSCLES:
+            for name in lines:
+                o, i = effective_points(data["muscles"][name], name)
+                if o["body"] != "scapula":
+                    continue
+                lengths = []
+                for sign in (1.0, -1.0):
+                    q = dict(base)
+                    q[coordinate] += sign * h
+                    R, p = set_pose(q)
+                    lengths.append(_sphere_path_length(o["location"], R @ i["location"] + p,
+                                                       R @ head["translation"] + p,
+                                                       head["radius"]))
+                set_pose(base)
+                ma_osim = muscles.get(name).computeMomentArm(state, coords.get(coordinate))
+                rows.append((name, elv, ma_osim, -(lengths[0] - lengths[1]) / (2.0 * h)))
+    return rows
+
+
+def moment_arm_markdown(osim_path: str) -> str:
+    out = []
+    for coordinate, plane in (("shoulder_elv", 0.0), ("shoulder_elv", 90.0),
+                              ("axial_rot", 0.0)):
+        rows = moment_arm_comparison(osim_path, plane_deg=plane, coordinate=coordinate)
+        elevations = sorted({r[1] for r in rows})
+        out.append(f"Moment arms about {coordinate} (mm, -dL/dq), plane_elv = {plane:g} deg, "
+                   f"axial_rot = 0, scapula at rest; OpenSim / effective line over 'hhead':\n")
+        out.append("| line | " + " | ".join(f"elevation {e:g} deg" for e in elevations) + " |")
+        out.append("|---|" + "---|" * len(elevations))
+        for name in dict.fromkeys(r[0] for r in rows):
+            cells = [f"{1000 * r[2]:.1f} / {1000 * r[3]:.1f}" for r in rows if r[0] == name]
+            out.append(f"| {name} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+# ---------------------------------------------------------------------------------------------
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--osim", default=DEFAULT_OSIM, help="reference model file")
+    parser.add_argument("-o", "--output", default=DEFAULT_OUTPUT, help="anatomy YAML to write")
+    parser.add_argument("--check", action="store_true",
+                        help="compare with the existing output instead of writing; exit 1 on "
+                             "a difference")
+    parser.add_argument("--report", action="store_true",
+                        help="print the derivation tables (Markdown) to stdout instead of "
+                             "writing")
+    args = parser.parse_args(argv)
+
+    if not os.path.isfile(args.osim):
+        print(f"reference model not found: {args.osim}", file=sys.stderr)
+        return 2
+    try:
+        anatomy, report = derive(args.osim)
+        text = to_yaml(anatomy, report["osim"])
+    except DerivationError as exc:
+        print(f"derivation failed: {exc}", file=sys.stderr)
+        return 2
+    if args.report:
+        sys.stdout.write(report_markdown(report, anatomy))
+        sys.stdout.write("\n" + moment_arm_markdown(args.osim))
+    if args.check:
+        try:
+            with open(args.output, encoding="utf-8") as f:
+                existing = yaml.safe_load(f)
+        except OSError as exc:
+            print(f"check failed: cannot read {args.output}: {exc}", file=sys.stderr)
+            return 1
+        diffs = compare(existing, yaml.safe_load(text))
+        if diffs:
+            print(f"check failed: {args.output} differs from the derivation "
+                  f"({len(diffs)} differences):", file=sys.stderr)
+            for d in diffs[:50]:
+                print("  " + d, file=sys.stderr)
+            return 1
+        print(f"check passed: {args.output} matches the derivation from {report['osim']}")
+        return 0
+    if not args.report:
+        os.makedirs(os.path.dirname(os.path.abspath(args.output)), exist_ok=True)
+        with open(args.output, "w", encoding="utf-8") as f:
+            f.write(text)
+        print(f"wrote {args.output}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
