@@ -40,6 +40,7 @@ REJECT_REASONS = (
     "duplicate_stamp",  # same stamp as the previous processed sample
     "out_of_order",  # stamp before the previous processed sample
     "solver_error",  # the model raised (should not happen; counted, never crashes the stream)
+    "non_finite_output",  # a result value was not finite (should not happen; never published)
 )
 AUX_REJECT_REASONS = (
     "hand_load_non_finite",
@@ -310,6 +311,9 @@ class StabilityStream:
                                              external_moment=wrench[1], external_point=self.wrench_point)
         except Exception as err:  # noqa: BLE001 - counted, never propagated into a live node
             return self._reject("solver_error", f"{type(err).__name__}: {err}")
+        bad = [f for f, v in res.as_dict().items() if not np.all(np.isfinite(np.asarray(v, dtype=float)))]
+        if bad:
+            return self._reject("non_finite_output", f"non-finite {', '.join(bad)}")
         res.state = np.int64(self._monitor.update(bool(res.valid), float(res.anterior_margin)))
         res.compute_time = np.float64(time.perf_counter() - t0)
         self._last_ns = stamp_ns

@@ -1,0 +1,252 @@
+"""The node's output messages as plain nested dictionaries (no ROS import).
+
+The live node fills rclpy messages from these dictionaries and the bag tools fill rosbags
+messages from the very same dictionaries, so a topic carries identical values live and offline.
+Field names follow the ROS message definitions; types are named ``pkg/msg/Name``. A list of
+nested messages is a list of dictionaries. ``byte`` fields (DiagnosticStatus.level) are ints.
+
+Topics (relative names, so namespaces and remaps apply):
+
+=============================  ==================================  ======================
+topic                          type                                frame
+=============================  ==================================  ======================
+glenohumeral/contact_force     geometry_msgs/msg/WrenchStamped     glenoid
+glenohumeral/rotator_cuff_force  geometry_msgs/msg/WrenchStamped   glenoid
+glenohumeral/deltoid_force     geometry_msgs/msg/WrenchStamped     glenoid
+muscle_forces                  std_msgs/msg/Float64MultiArray      (order in the layout)
+anterior_instability           std_msgs/msg/Bool                   -
+stability                      shoulder_msgs/msg/StabilityEstimate glenoid
+glenohumeral/markers           visualization_msgs/msg/MarkerArray  glenoid (rate limited)
+/diagnostics                   diagnostic_msgs/msg/DiagnosticArray - (1 Hz)
+=============================  ==================================  ======================
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .model.anatomy import MUSCLE_NAMES
+from .model.stability import StabilityState
+
+__all__ = [
+    "TOPICS",
+    "STABILITY_TOPIC",
+    "MARKERS_TOPIC",
+    "DIAGNOSTICS_TOPIC",
+    "stamp_dict",
+    "sample_messages",
+    "stability_estimate",
+    "marker_array",
+    "diagnostic_array",
+    "MUSCLE_LAYOUT_LABEL",
+]
+
+CONTACT_TOPIC = "glenohumeral/contact_force"
+CUFF_TOPIC = "glenohumeral/rotator_cuff_force"
+DELTOID_TOPIC = "glenohumeral/deltoid_force"
+MUSCLE_TOPIC = "muscle_forces"
+FLAG_TOPIC = "anterior_instability"
+STABILITY_TOPIC = "stability"
+MARKERS_TOPIC = "glenohumeral/markers"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+
+#: topic -> message type of the per-sample outputs (in publishing order)
+TOPICS = {
+    CONTACT_TOPIC: "geometry_msgs/msg/WrenchStamped",
+    CUFF_TOPIC: "geometry_msgs/msg/WrenchStamped",
+    DELTOID_TOPIC: "geometry_msgs/msg/WrenchStamped",
+    MUSCLE_TOPIC: "std_msgs/msg/Float64MultiArray",
+    FLAG_TOPIC: "std_msgs/msg/Bool",
+    STABILITY_TOPIC: "shoulder_msgs/msg/StabilityEstimate",
+}
+MARKERS_TYPE = "visualization_msgs/msg/MarkerArray"
+DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+
+MUSCLE_LAYOUT_LABEL = "muscle forces [N]: " + ",".join(MUSCLE_NAMES)
+_MODES = ("paper",)
+
+
+def stamp_dict(stamp_ns: int) -> dict:
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return {"sec": int(sec), "nanosec": int(nsec)}
+
+
+def _vec(v) -> dict:
+    return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
+
+
+def _wrench_stamped(header, force, torque) -> dict:
+    return {"header": header, "wrench": {"force": _vec(force), "torque": _vec(torque)}}
+
+
+def _locus(valid, xy) -> dict:
+    return {"valid": bool(valid), "anterior": float(xy[0]), "superior": float(xy[1])}
+
+
+def stability_estimate(out, header: dict, mode: str = "paper") -> dict:
+    """shoulder_msgs/msg/StabilityEstimate fields for a stream output."""
+    r = out.result
+    state = int(r.state)
+    return {
+        "header": header,
+        "state": state,
+        "anterior_instability": bool(state == StabilityState.UNSTABLE and bool(r.valid)),
+        "valid": bool(r.valid),
+        "humerothoracic_angles": [float(x) for x in r.humerothoracic],
+        "glenohumeral_angles": [float(x) for x in r.glenohumeral],
+        "hand_load": float(r.hand_load_kg),
+        "muscle_names": list(MUSCLE_NAMES),
+        "muscle_forces": [float(x) for x in r.muscle_forces],
+        "muscle_stresses": [float(x) for x in r.muscle_stresses],
+        "muscle_anterior_angles": [float(x) for x in r.muscle_anterior_angles],
+        "muscle_wrapped": [bool(x) for x in r.muscle_wrapped],
+        "contact_force": _vec(r.contact_force),
+        "contact_force_magnitude": float(r.contact_force_magnitude),
+        "contact_force_body_weight": float(r.contact_force_bw),
+        "contact_locus": _locus(r.contact_locus_valid, r.contact_locus),
+        "anterior_angle": float(r.anterior_angle),
+        "superior_angle": float(r.superior_angle),
+        "anterior_margin": float(r.anterior_margin),
+        "inside_stability_region": bool(r.inside_region),
+        "rotator_cuff": {"force": _vec(r.rotator_cuff_force), "torque": _vec(r.rotator_cuff_moment)},
+        "rotator_cuff_locus": _locus(r.rotator_cuff_locus_valid, r.rotator_cuff_locus),
+        "deltoid": {"force": _vec(r.deltoid_force), "torque": _vec(r.deltoid_moment)},
+        "deltoid_locus": _locus(r.deltoid_locus_valid, r.deltoid_locus),
+        "solver_status": int(r.status),
+        "load_sharing_mode": mode,
+        "moment_residual": float(r.moment_residual),
+        "stability_demand": 0.0,
+        "stability_demand_rotator_cuff": 0.0,
+        "stability_demand_deltoid": 0.0,
+        "stability_feasible": True,
+        "compute_time": float(r.compute_time),
+    }
+
+
+def sample_messages(out, frame_id: str = "glenoid", mode: str = "paper") -> list:
+    """[(topic, type, fields)] for every per-sample output topic, stamped with the input's stamp."""
+    r = out.result
+    header = {"stamp": stamp_dict(out.stamp_ns), "frame_id": frame_id}
+    zero = (0.0, 0.0, 0.0)
+    est = stability_estimate(out, header, mode)
+    return [
+        (CONTACT_TOPIC, TOPICS[CONTACT_TOPIC], _wrench_stamped(header, r.contact_force, zero)),
+        (CUFF_TOPIC, TOPICS[CUFF_TOPIC], _wrench_stamped(header, r.rotator_cuff_force, r.rotator_cuff_moment)),
+        (DELTOID_TOPIC, TOPICS[DELTOID_TOPIC], _wrench_stamped(header, r.deltoid_force, r.deltoid_moment)),
+        (MUSCLE_TOPIC, TOPICS[MUSCLE_TOPIC], {
+            "layout": {"dim": [{"label": MUSCLE_LAYOUT_LABEL, "size": len(MUSCLE_NAMES), "stride": len(MUSCLE_NAMES)}],
+                       "data_offset": 0},
+            "data": [float(x) for x in r.muscle_forces]}),
+        (FLAG_TOPIC, TOPICS[FLAG_TOPIC], {"data": est["anterior_instability"]}),
+        (STABILITY_TOPIC, TOPICS[STABILITY_TOPIC], est),
+    ]
+
+
+# -- markers -------------------------------------------------------------------------------
+def _rim_points(anatomy, n: int = 72):
+    """The stability-region rim on the fossa sphere (glenoid frame), closed polyline."""
+    g = anatomy.glenoid
+    bsa = g.balance_stability_angles
+    pts = []
+    for k in range(n + 1):
+        chi = 2 * math.pi * k / n
+        c, s = math.cos(chi), math.sin(chi)
+        la = bsa["anterior"] if c >= 0 else bsa["posterior"]
+        ls = bsa["superior"] if s >= 0 else bsa["inferior"]
+        b = 1.0 / math.sqrt((c / la) ** 2 + (s / ls) ** 2)  # elliptical interpolation of the angle
+        pts.append({"x": g.radius * math.sin(b) * c, "y": g.radius * math.sin(b) * s, "z": -g.radius * math.cos(b)})
+    return pts
+
+
+def _on_fossa(radius, xy):
+    x, y = float(xy[0]), float(xy[1])
+    return {"x": x, "y": y, "z": -math.sqrt(max(radius * radius - x * x - y * y, 0.0))}
+
+
+def _marker(header, ns, mid, mtype, color, scale, points=(), pose_xyz=(0.0, 0.0, 0.0), action=0, text=""):
+    return {
+        "header": header, "ns": ns, "id": mid, "type": mtype, "action": action,
+        "pose": {"position": _vec(pose_xyz), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+        "scale": _vec(scale), "color": {"r": color[0], "g": color[1], "b": color[2], "a": color[3]},
+        "lifetime": {"sec": 0, "nanosec": 0}, "frame_locked": False, "points": list(points), "text": text,
+    }
+
+
+ARROW, SPHERE, LINE_STRIP, TEXT_VIEW_FACING = 0, 2, 4, 9
+ADD, DELETE = 0, 2
+#: arrow length per newton of contact force [m/N]
+FORCE_ARROW_SCALE = 1e-4
+
+
+def marker_array(out, anatomy, frame_id: str = "glenoid") -> dict:
+    """visualization_msgs/MarkerArray: rim, loci (contact, cuff, deltoid), contact-force arrow, state text."""
+    r = out.result
+    header = {"stamp": stamp_dict(out.stamp_ns), "frame_id": frame_id}
+    R = anatomy.glenoid.radius
+    ms = [_marker(header, "glenoid_rim", 0, LINE_STRIP, (0.8, 0.8, 0.8, 1.0), (0.0008, 0, 0), _rim_points(anatomy))]
+    for mid, (ns, valid, xy, color) in enumerate((
+            ("contact_locus", r.contact_locus_valid, r.contact_locus, (0.9, 0.1, 0.1, 1.0)),
+            ("rotator_cuff_locus", r.rotator_cuff_locus_valid, r.rotator_cuff_locus, (0.1, 0.3, 0.9, 1.0)),
+            ("deltoid_locus", r.deltoid_locus_valid, r.deltoid_locus, (0.1, 0.7, 0.2, 1.0))), start=1):
+        if bool(valid):
+            ms.append(_marker(header, ns, mid, SPHERE, color, (0.003, 0.003, 0.003), pose_xyz=tuple(_on_fossa(R, xy).values())))
+        else:
+            ms.append(_marker(header, ns, mid, SPHERE, color, (0.003, 0.003, 0.003), action=DELETE))
+    f = np.asarray(r.contact_force, dtype=float)
+    ms.append(_marker(header, "contact_force", 4, ARROW, (0.9, 0.5, 0.1, 1.0), (0.0015, 0.003, 0.004),
+                      [{"x": 0.0, "y": 0.0, "z": 0.0}, _vec(FORCE_ARROW_SCALE * f)]))
+    state = StabilityState(int(r.state)).name.lower()
+    ms.append(_marker(header, "state", 5, TEXT_VIEW_FACING, (1.0, 1.0, 1.0, 1.0), (0, 0, 0.006),
+                      pose_xyz=(0.0, R * 1.3, 0.0),
+                      text=f"{state}  margin {math.degrees(float(r.anterior_margin)):.1f} deg  "
+                           f"|F| {float(r.contact_force_magnitude):.0f} N"))
+    return {"markers": ms}
+
+
+# -- diagnostics ---------------------------------------------------------------------------
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+
+def diagnostic_array(stats, now_ns: int, *, name: str, hardware_id: str = "shoulder_ros", stale: bool,
+                     input_rate_hz: float, state, stability_on: bool = True, extra: dict | None = None) -> dict:
+    """diagnostic_msgs/DiagnosticArray with one status summarising a stream's counters."""
+    p50, p99 = stats.compute_percentiles()
+    values = {
+        "input_rate_hz": f"{input_rate_hz:.1f}",
+        "received": str(stats.received),
+        "processed": str(stats.processed),
+        "rejected": str(stats.rejected_total),
+        **{f"rejected_{k}": str(v) for k, v in stats.rejected.items()},
+        **{f"rejected_{k}": str(v) for k, v in stats.aux_rejected.items()},
+        "lost_from_stamp_gaps": str(stats.lost),
+        "zero_stamp_receive_time": str(stats.zero_stamps),
+        "estimator_restarts": str(stats.restarts),
+        "bounded_solves": str(stats.bounded),
+        "saturated_solves": str(stats.saturated),
+        "infeasible_solves": str(stats.best_effort),
+        "failed_solves": str(stats.failed),
+        "hand_load_lapsed": str(stats.hand_load_lapsed),
+        "interaction_wrench_lapsed": str(stats.wrench_lapsed),
+        "compute_time_p50_ms": f"{p50 * 1e3:.3f}",
+        "compute_time_p99_ms": f"{p99 * 1e3:.3f}",
+        "warning_state": StabilityState(int(state)).name.lower(),
+        "unstable_samples": str(stats.unstable_samples),
+        "stability_topic": "on" if stability_on else "off (shoulder_msgs not importable)",
+    }
+    if extra:
+        values.update({k: str(v) for k, v in extra.items()})
+    if stale:
+        level, message = STALE, "no joint_states input within the timeout"
+    elif stats.failed or stats.rejected.get("solver_error", 0):
+        level, message = ERROR, "solver failures"
+    elif int(state) == StabilityState.UNSTABLE:
+        level, message = WARN, "anterior instability"
+    elif stats.rejected_total or stats.lost or stats.best_effort:
+        level, message = WARN, "inputs rejected, lost or infeasible"
+    else:
+        level, message = OK, "ok"
+    return {"header": {"stamp": stamp_dict(now_ns), "frame_id": ""},
+            "status": [{"level": level, "name": name, "message": message, "hardware_id": hardware_id,
+                        "values": [{"key": k, "value": v} for k, v in values.items()]}]}
