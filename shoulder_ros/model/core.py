@@ -85,6 +85,15 @@ class Result:
             raise TypeError("a single-sample Result has no length")
         return int(self.status.shape[0])
 
+    @classmethod
+    def stack(cls, results) -> "Result":
+        """A batch result from single-sample results (e.g. the outputs of a stream)."""
+        results = list(results)
+        if not results:
+            raise ValueError("cannot stack an empty list of results")
+        return cls(**{f.name: np.stack([np.asarray(getattr(r, f.name)) for r in results])
+                      for f in dataclasses.fields(cls)})
+
     def sample(self, k: int) -> "Result":
         """Sample ``k`` of a batch result."""
         return Result(**{f.name: getattr(self, f.name)[k] for f in dataclasses.fields(self)})
