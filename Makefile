@@ -1,0 +1,75 @@
+# Development set-up on a machine without a ROS 2 installation: ROS 2 Jazzy comes from PyPI
+# wheels into .venv, and the shoulder_msgs interface package (msg_defs/) is built with colcon
+# into that venv. On a full ROS 2 install use colcon instead (see README.md).
+#
+#   make venv   create .venv, install requirements/*.txt and shoulder_ros (editable)
+#   make msgs   build and install shoulder_msgs into .venv
+#   make test   venv + msgs, then run the tests
+#   make demo   venv + msgs, then run the demo
+#   make clean  remove .venv and build/
+#   make constraints  after editing requirements/*.txt: install them unconstrained into .venv and
+#               write the exact versions to requirements/constraints.txt
+#
+# Every step leaves a stamp file in .venv, so a second run only redoes what changed.
+
+SHELL := /bin/bash
+.DEFAULT_GOAL := test
+
+# The ROS 2 wheels are built for CPython 3.11.
+PYTHON ?= python3
+VENV := .venv
+VPY := $(VENV)/bin/python
+PIP := $(VPY) -m pip
+PYTEST_ARGS ?=
+
+REQUIREMENTS := requirements/base.txt requirements/ros.txt requirements/test.txt
+CONSTRAINTS := requirements/constraints.txt
+MSG_SOURCES := msg_defs/package.xml msg_defs/CMakeLists.txt $(wildcard msg_defs/msg/*.msg)
+
+STAMP_REQUIREMENTS := $(VENV)/.stamp-requirements
+STAMP_EDITABLE := $(VENV)/.stamp-editable
+STAMP_MSGS := $(VENV)/.stamp-msgs
+
+# The venv's interpreters set up their own library path at start-up (see tools/build_msgs.py).
+# Variables from a sourced ROS install or from another venv's interpreter would point them at
+# foreign libraries and packages, so they are not passed on.
+unexport PYTHONPATH LD_LIBRARY_PATH AMENT_PREFIX_PATH CMAKE_PREFIX_PATH COLCON_PREFIX_PATH
+unexport _ROS_WHEELS_BOOTSTRAP_COMPLETE
+
+.PHONY: venv msgs test demo clean constraints
+
+venv: $(STAMP_EDITABLE)
+
+msgs: $(STAMP_MSGS)
+
+test: venv msgs
+	$(VPY) -m pytest test/ $(PYTEST_ARGS)
+
+demo: venv msgs
+	$(VENV)/bin/shoulder-stability demo
+
+$(VPY):
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 1)' || \
+	  { echo "The ROS 2 wheels need CPython 3.11; set PYTHON=/path/to/python3.11" >&2; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP_REQUIREMENTS): $(REQUIREMENTS) $(CONSTRAINTS) | $(VPY)
+	$(PIP) install --quiet $(addprefix -r ,$(REQUIREMENTS)) -c $(CONSTRAINTS)
+	touch $@
+
+$(STAMP_EDITABLE): setup.py setup.cfg package.xml $(STAMP_REQUIREMENTS)
+	$(PIP) install --quiet -e .
+	touch $@
+
+$(STAMP_MSGS): $(MSG_SOURCES) tools/build_msgs.py $(STAMP_REQUIREMENTS)
+	$(VPY) tools/build_msgs.py
+	touch $@
+
+constraints: | $(VPY)
+	$(PIP) install --quiet $(addprefix -r ,$(REQUIREMENTS))
+	$(VPY) tools/lock_requirements.py
+	touch $(STAMP_REQUIREMENTS)
+	rm -f $(STAMP_MSGS)
+
+clean:
+	rm -rf $(VENV) build log install

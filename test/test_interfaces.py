@@ -1,0 +1,263 @@
+"""shoulder_msgs over real DDS and through real rosbags bags.
+
+Nothing here is mocked: messages go through rmw_fastrtps_cpp in this process and between
+processes, and bags are written and read by rosbags in both storage formats.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from msg_samples import MUSCLES, full_estimate, leaves, plain, to_rosbags
+from ros_support import child_env
+
+TEST_DIR = Path(__file__).resolve().parent
+ESTIMATE = 'shoulder_msgs/msg/StabilityEstimate'
+LOCUS = 'shoulder_msgs/msg/Locus'
+
+
+def test_shoulder_msgs_imports():
+    # Deliberately not importorskip: a missing or broken build must fail the suite.
+    from shoulder_msgs.msg import Locus, StabilityEstimate
+
+    assert StabilityEstimate.STATE_UNKNOWN == 0
+    assert StabilityEstimate.STATE_STABLE == 1
+    assert StabilityEstimate.STATE_UNSTABLE == 2
+    assert StabilityEstimate.SOLVE_CLOSED_FORM == 0
+    assert StabilityEstimate.SOLVE_BOUNDED == 1
+    assert StabilityEstimate.SOLVE_BEST_EFFORT == 2
+    assert StabilityEstimate.SOLVE_FAILED == 3
+    assert list(Locus.get_fields_and_field_types()) == ['valid', 'anterior', 'superior']
+    fields = StabilityEstimate.get_fields_and_field_types()
+    assert fields['humerothoracic_angles'] == 'double[3]'
+    assert fields['muscle_wrapped'] == 'sequence<boolean>'
+    assert fields['contact_locus'] == 'shoulder_msgs/Locus'
+    assert fields['rotator_cuff'] == 'geometry_msgs/Wrench'
+
+
+def test_fresh_interpreter_needs_no_environment():
+    """A venv interpreter started with a bare environment (no source step) publishes an estimate."""
+    code = textwrap.dedent('''
+        import rclpy
+        from shoulder_msgs.msg import StabilityEstimate
+
+        rclpy.init()
+        node = rclpy.create_node('bare_environment_probe')
+        node.create_publisher(StabilityEstimate, 'stability', 1).publish(StabilityEstimate())
+        node.destroy_node()
+        rclpy.shutdown()
+        print('published')
+    ''')
+    env = {'PATH': '/usr/bin:/bin', 'HOME': os.environ.get('HOME', '/tmp'),
+           'ROS_DOMAIN_ID': os.environ['ROS_DOMAIN_ID'],
+           'ROS_AUTOMATIC_DISCOVERY_RANGE': os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}
+    result = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                            text=True, timeout=60, check=False)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == 'published'
+
+
+def test_full_estimate_sets_every_field():
+    from shoulder_msgs.msg import StabilityEstimate
+
+    defaults = leaves(plain(StabilityEstimate()))
+    sample = leaves(plain(full_estimate()))
+    assert sample.keys() == defaults.keys()
+    unchanged = [name for name in sample if sample[name] == defaults[name]]
+    assert unchanged == []
+    assert len(sample['muscle_names']) == len(MUSCLES)
+
+
+def _make_subscription(node, received):
+    from shoulder_msgs.msg import StabilityEstimate
+
+    return node.create_subscription(StabilityEstimate, 'stability', received.append, 10)
+
+
+def test_pub_sub_in_process(ros_context, executor, spin_until):
+    from rclpy.node import Node
+    from shoulder_msgs.msg import StabilityEstimate
+
+    pub_node = Node('estimate_publisher', context=ros_context)
+    sub_node = Node('estimate_subscriber', context=ros_context)
+    executor.add_node(pub_node)
+    executor.add_node(sub_node)
+    received = []
+    _make_subscription(sub_node, received)
+    publisher = pub_node.create_publisher(StabilityEstimate, 'stability', 10)
+    sent = full_estimate()
+
+    assert spin_until(executor, lambda: publisher.get_subscription_count() > 0, 10.0)
+    publisher.publish(sent)
+    assert spin_until(executor, lambda: bool(received), 10.0), 'no message received'
+    assert plain(received[0]) == plain(sent)
+    assert received[0] == sent
+
+
+PUBLISHER_SCRIPT = textwrap.dedent('''
+    import sys
+    import time
+
+    import rclpy
+    from shoulder_msgs.msg import StabilityEstimate
+
+    from msg_samples import full_estimate
+
+    rclpy.init()
+    node = rclpy.create_node('estimate_publisher_process')
+    publisher = node.create_publisher(StabilityEstimate, 'stability', 10)
+    msg = full_estimate(frame_id=sys.argv[1])
+    deadline = time.monotonic() + float(sys.argv[2])
+    while time.monotonic() < deadline:
+        publisher.publish(msg)
+        time.sleep(0.05)
+    node.destroy_node()
+    rclpy.shutdown()
+''')
+
+
+def test_pub_sub_from_subprocess(ros_context, executor, spin_until):
+    from rclpy.node import Node
+
+    sub_node = Node('estimate_subscriber', context=ros_context)
+    executor.add_node(sub_node)
+    received = []
+    _make_subscription(sub_node, received)
+
+    env = child_env(PYTHONPATH=str(TEST_DIR))
+    frame_id = f'glenoid_from_pid_{os.getpid()}'
+    child = subprocess.Popen(
+        [sys.executable, '-c', PUBLISHER_SCRIPT, frame_id, '30'],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        got = spin_until(executor, lambda: bool(received) or child.poll() is not None, 30.0)
+    finally:
+        child.terminate()
+        try:
+            _, stderr = child.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            _, stderr = child.communicate()
+    assert got and received, f'nothing received from the publisher process; its stderr:\n{stderr}'
+    assert plain(received[0]) == plain(full_estimate(frame_id=frame_id))
+
+
+# --- rosbags --------------------------------------------------------------------------------
+
+@pytest.fixture
+def typestore():
+    from rosbags.typesys import Stores, get_typestore
+
+    from shoulder_ros.interfaces import register_rosbags_types
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    register_rosbags_types(store)
+    return store
+
+
+def _rosidl_type_hash(name: str) -> str:
+    """The RIHS01 hash rosidl generated for shoulder_msgs/msg/<name> at build time."""
+    ament_prefixes = os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
+    prefixes = [sys.prefix] + [p for p in ament_prefixes if p]
+    for prefix in prefixes:
+        path = Path(prefix) / 'share' / 'shoulder_msgs' / 'msg' / f'{name}.json'
+        if path.is_file():
+            description = json.loads(path.read_text(encoding='utf-8'))
+            return next(entry['hash_string'] for entry in description['type_hashes']
+                        if entry['type_name'] == f'shoulder_msgs/msg/{name}')
+    raise AssertionError(f'{name}.json of shoulder_msgs not found under {prefixes}')
+
+
+def test_rosbags_types_match_the_built_interfaces(typestore):
+    from shoulder_msgs.msg import Locus, StabilityEstimate
+
+    from shoulder_ros.interfaces import register_rosbags_types
+
+    register_rosbags_types(typestore)  # a second registration is harmless
+    for typename, cls in ((ESTIMATE, StabilityEstimate), (LOCUS, Locus)):
+        _, fields = typestore.fielddefs[typename]
+        assert [name for name, _ in fields] == list(cls.get_fields_and_field_types())
+        assert typestore.hash_rihs01(typename) == _rosidl_type_hash(typename.rsplit('/', 1)[1])
+
+
+def _write_bag(path: Path, storage: str, typestore, messages):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    plugin = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}[storage]
+    with Writer(path, version=Writer.VERSION_LATEST, storage_plugin=plugin) as writer:
+        connection = writer.add_connection('/shoulder/stability', ESTIMATE, typestore=typestore)
+        for msg in messages:
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            data = typestore.serialize_cdr(to_rosbags(msg, ESTIMATE, typestore), ESTIMATE)
+            writer.write(connection, stamp, data)
+
+
+def _storage_identifier(path: Path) -> str:
+    import yaml
+
+    metadata = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
+    return metadata['rosbag2_bagfile_information']['storage_identifier']
+
+
+def _read_bag(path: Path) -> list[tuple[int, bytes]]:
+    from rosbags.rosbag2 import Reader
+
+    with Reader(path) as reader:
+        assert [c.msgtype for c in reader.connections] == [ESTIMATE]
+        return [(timestamp, bytes(raw)) for _, timestamp, raw in reader.messages()]
+
+
+def _sample_series():
+    return [full_estimate(sec=1_700_000_000 + i, nanosec=1000 * i) for i in range(3)]
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+def test_bag_round_trip(tmp_path, typestore, storage):
+    sent = _sample_series()
+    bag = tmp_path / f'bag_{storage}'
+    _write_bag(bag, storage, typestore, sent)
+
+    assert _storage_identifier(bag) == storage
+    assert len(list(bag.glob('*.db3' if storage == 'sqlite3' else '*.mcap'))) == 1
+    records = _read_bag(bag)
+    assert len(records) == len(sent)
+    for msg, (timestamp, raw) in zip(sent, records, strict=True):
+        assert timestamp == msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        assert plain(typestore.deserialize_cdr(raw, ESTIMATE)) == plain(msg)
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+def test_bag_bytes_replayed_over_dds(tmp_path, typestore, storage, ros_context, executor,
+                                     spin_until):
+    from rclpy.node import Node
+    from shoulder_msgs.msg import StabilityEstimate
+
+    sent = _sample_series()
+    bag = tmp_path / f'bag_{storage}'
+    _write_bag(bag, storage, typestore, sent)
+    records = _read_bag(bag)
+
+    pub_node = Node('bag_player', context=ros_context)
+    sub_node = Node('estimate_subscriber', context=ros_context)
+    executor.add_node(pub_node)
+    executor.add_node(sub_node)
+    received = []
+    _make_subscription(sub_node, received)
+    publisher = pub_node.create_publisher(StabilityEstimate, 'stability', 10)
+    assert spin_until(executor, lambda: publisher.get_subscription_count() > 0, 10.0)
+
+    for _, raw in records:
+        publisher.publish(raw)  # serialised CDR from the bag, as a bag player sends it
+        time.sleep(0.001)
+    assert spin_until(executor, lambda: len(received) == len(sent), 10.0), \
+        f'received {len(received)} of {len(sent)} messages'
+    assert [plain(m) for m in received] == [plain(m) for m in sent]
