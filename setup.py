@@ -31,6 +31,7 @@ setup(
     ],
     install_requires=[
         'numpy',
+        'daqp',
         'scipy',
         'osqp',
         'pyyaml',

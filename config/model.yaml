@@ -25,4 +25,7 @@ differentiation:
   cutoff_hz: 10.0                  # bandwidth of the rate estimator
   max_gap_s: 0.25                  # a longer gap between stamps restarts the estimator
 load_sharing:
-  mode: paper                      # the paper's minimum squared stress with bounds
+  mode: paper                      # paper (minimum squared stress with bounds), constrained or penalty
+  penalty_weight: 1.0              # penalty mode: weight of the squared violation (in body weights)
+  region_sides: 16                 # polygon approximating the stability region (constrained, penalty)
+  stability_demand: true           # also solve the constrained problem to report the stability demand

@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from .model.anatomy import MUSCLE_NAMES
-from .model.stability import StabilityState
+from .model.stability import StabilityState, rim_directions
 
 __all__ = [
     "TOPICS",
@@ -65,7 +65,6 @@ MARKERS_TYPE = "visualization_msgs/msg/MarkerArray"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 
 MUSCLE_LAYOUT_LABEL = "muscle forces [N]: " + ",".join(MUSCLE_NAMES)
-_MODES = ("paper",)
 
 
 def stamp_dict(stamp_ns: int) -> dict:
@@ -117,10 +116,10 @@ def stability_estimate(out, header: dict, mode: str = "paper") -> dict:
         "solver_status": int(r.status),
         "load_sharing_mode": mode,
         "moment_residual": float(r.moment_residual),
-        "stability_demand": 0.0,
-        "stability_demand_rotator_cuff": 0.0,
-        "stability_demand_deltoid": 0.0,
-        "stability_feasible": True,
+        "stability_demand": float(r.stability_demand),
+        "stability_demand_rotator_cuff": float(r.stability_demand_cuff),
+        "stability_demand_deltoid": float(r.stability_demand_deltoid),
+        "stability_feasible": bool(r.stability_feasible),
         "compute_time": float(r.compute_time),
     }
 
@@ -148,16 +147,8 @@ def sample_messages(out, frame_id: str = "glenoid", mode: str = "paper") -> list
 def _rim_points(anatomy, n: int = 72):
     """The stability-region rim on the fossa sphere (glenoid frame), closed polyline."""
     g = anatomy.glenoid
-    bsa = g.balance_stability_angles
-    pts = []
-    for k in range(n + 1):
-        chi = 2 * math.pi * k / n
-        c, s = math.cos(chi), math.sin(chi)
-        la = bsa["anterior"] if c >= 0 else bsa["posterior"]
-        ls = bsa["superior"] if s >= 0 else bsa["inferior"]
-        b = 1.0 / math.sqrt((c / la) ** 2 + (s / ls) ** 2)  # elliptical interpolation of the angle
-        pts.append({"x": g.radius * math.sin(b) * c, "y": g.radius * math.sin(b) * s, "z": -g.radius * math.cos(b)})
-    return pts
+    u = rim_directions(g.balance_stability_angles, n) * g.radius
+    return [_vec(p) for p in np.vstack([u, u[:1]])]
 
 
 def _on_fossa(radius, xy):
@@ -226,6 +217,8 @@ def diagnostic_array(stats, now_ns: int, *, name: str, hardware_id: str = "shoul
         "bounded_solves": str(stats.bounded),
         "saturated_solves": str(stats.saturated),
         "infeasible_solves": str(stats.best_effort),
+        "stability_region_infeasible": str(stats.region_infeasible),
+        "stability_demand_last_Pa2": f"{stats.last_demand:.6g}",
         "failed_solves": str(stats.failed),
         "hand_load_lapsed": str(stats.hand_load_lapsed),
         "interaction_wrench_lapsed": str(stats.wrench_lapsed),

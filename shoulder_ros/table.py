@@ -58,6 +58,10 @@ def columns(t, res) -> dict:
     c["superior_angle_deg"] = deg(res.superior_angle)
     c["anterior_margin_deg"] = deg(res.anterior_margin)
     c["inside_region"] = res.inside_region.astype(int)
+    c["stability_demand_MPa2"] = res.stability_demand / 1e12
+    c["stability_demand_cuff_MPa2"] = res.stability_demand_cuff / 1e12
+    c["stability_demand_deltoid_MPa2"] = res.stability_demand_deltoid / 1e12
+    c["stability_feasible"] = res.stability_feasible.astype(int)
     c["valid"] = res.valid.astype(int)
     c["state"] = np.array([StabilityState(int(s)).name.lower() for s in res.state])
     c["anterior_instability"] = (res.state == StabilityState.UNSTABLE).astype(int) * res.valid.astype(int)

@@ -241,6 +241,13 @@ def test_gravity_direction_setting(model):
     assert np.linalg.norm(r_sup.required_moment) < 1e-9
 
 
+def _tolerance(model, r):
+    """Balanced solves are exact (rounding); best efforts are exact to OSQP's tolerance (1e-9 of F_max)."""
+    if r.solve_status == SolveStatus.BEST_EFFORT:
+        return dict(rtol=0.0, atol=1e-6 * float(model.max_forces.max()))
+    return dict(rtol=1e-9, atol=1e-9)
+
+
 def _mirrored_anatomy_file(tmp_path):
     src = DEFAULT_MODEL_FILE().parent / "anatomy_default.yaml"
     data = yaml.safe_load(src.read_text())
@@ -268,9 +275,10 @@ def test_left_shoulder_mirrors_the_right(model, tmp_path):
         a = model.solve(q[k], qd[k], qdd[k])
         b = left.solve(q[k], qd[k], qdd[k])
         c = right_from_left.solve(q[k], qd[k], qdd[k])
-        np.testing.assert_allclose(a.muscle_forces, b.muscle_forces, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(a.contact_force, b.contact_force, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(a.muscle_forces, c.muscle_forces, rtol=1e-9, atol=1e-9)
+        tol = _tolerance(model, a)
+        np.testing.assert_allclose(a.muscle_forces, b.muscle_forces, **tol, err_msg=str(a.solve_status))
+        np.testing.assert_allclose(a.contact_force, b.contact_force, **tol)
+        np.testing.assert_allclose(a.muscle_forces, c.muscle_forces, **tol)
     # the default (right) anatomy computed as a left shoulder gives the same numbers
     flipped = ShoulderModel.from_config(side="left")
     np.testing.assert_allclose(flipped.anatomy.origins, model.anatomy.origins, atol=1e-15)

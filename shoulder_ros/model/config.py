@@ -23,8 +23,19 @@ threshold_deg       stability.threshold_deg   anterior margin below which the st
 hysteresis_deg      stability.hysteresis_deg  margin above threshold needed to return to STABLE
 cutoff_hz           differentiation.cutoff_hz  rate estimator bandwidth [Hz]
 max_gap_s           differentiation.max_gap_s  a longer stamp gap restarts the estimator [s]
-load_sharing_mode   load_sharing.mode    paper (the paper's method)
+load_sharing_mode   load_sharing.mode    paper (the paper's method), constrained or penalty
+penalty_weight      load_sharing.penalty_weight  penalty mode: weight of the squared violation
+region_sides        load_sharing.region_sides    sides of the polygon approximating the region
+stability_demand    load_sharing.stability_demand  compute the stability demand (extra solve)
 ==================  ===================  =========================================================
+
+Load-sharing modes: ``paper`` minimises the sum of squared muscle stresses under the moment
+balance and the bounds (the paper's method). ``constrained`` also keeps the contact-force
+direction inside the glenoid's stability region, approximated by an inscribed polygon of
+``region_sides`` linear constraints (a QP). ``penalty`` adds ``penalty_weight`` times the
+squared distance of the force outside that polygon (in body weights, through slack variables)
+to the cost: zero cost inside. The stability demand is the extra effort (sum of squared
+stresses) of the constrained solution over the paper solution.
 """
 
 from __future__ import annotations
@@ -37,11 +48,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .validation import ConfigError, as_choice, as_float, as_vector
+from .validation import ConfigError, as_bool, as_choice, as_float, as_vector
 
 __all__ = ["Settings", "load_model_file", "DEFAULT_MODEL_FILE", "config_dir", "LOAD_SHARING_MODES"]
 
-LOAD_SHARING_MODES = ("paper",)
+LOAD_SHARING_MODES = ("paper", "constrained", "penalty")
 MODEL_SCHEMA = "shoulder_ros.model/1"
 
 
@@ -90,6 +101,9 @@ class Settings:
     cutoff_hz: float = 10.0
     max_gap_s: float = 0.25
     load_sharing_mode: str = "paper"
+    penalty_weight: float = 1.0
+    region_sides: int = 16
+    stability_demand: bool = True
     extra: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -121,6 +135,12 @@ class Settings:
         out["cutoff_hz"] = as_float(self.cutoff_hz, "cutoff_hz", source=s, minimum=0.0, maximum=1000.0, strict_min=True)
         out["max_gap_s"] = as_float(self.max_gap_s, "max_gap_s", source=s, minimum=0.0, maximum=60.0, strict_min=True)
         out["load_sharing_mode"] = as_choice(self.load_sharing_mode, "load_sharing_mode", LOAD_SHARING_MODES, source=s)
+        out["penalty_weight"] = as_float(self.penalty_weight, "penalty_weight", source=s, minimum=0.0, maximum=1e9)
+        sides = self.region_sides
+        if isinstance(sides, bool) or not isinstance(sides, (int, np.integer)) or not 4 <= int(sides) <= 256:
+            raise ConfigError(f"region_sides (in {s}) must be an integer from 4 to 256, got {sides!r}")
+        out["region_sides"] = int(sides)
+        out["stability_demand"] = as_bool(self.stability_demand, "stability_demand", source=s)
         return dataclasses.replace(self, **out)
 
     @property
@@ -158,6 +178,9 @@ _FILE_KEYS = {
     ("differentiation", "cutoff_hz"): "cutoff_hz",
     ("differentiation", "max_gap_s"): "max_gap_s",
     ("load_sharing", "mode"): "load_sharing_mode",
+    ("load_sharing", "penalty_weight"): "penalty_weight",
+    ("load_sharing", "region_sides"): "region_sides",
+    ("load_sharing", "stability_demand"): "stability_demand",
 }
 
 

@@ -24,11 +24,12 @@ from .config import DEFAULT_MODEL_FILE, Settings, load_model_file
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import contact_force, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm
-from .loadsharing import LoadSharingSolver, SolveStatus
-from .rotations import angular_velocity_from_yxy, matrix_from_yxy, partial_velocities, yxy_from_matrix
-from .stability import StabilityMonitor, StabilityState, force_angles, inside_region, instantaneous_state, locus
+from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus
+from .rotations import angular_velocity_from_yxy, matrix_from_yxy, partial_velocities, yxy_from_matrix, yxy_rows
+from .stability import MIN_FORCE, StabilityMonitor, StabilityState, region_polygon
 from .validation import ConfigError
-from .wrapping import MusclePaths, muscle_paths
+from .vec3 import ARRAY, FLOAT, add, cross, mtm, mtv, mv, norm, rows, scale, sub
+from .wrapping import MusclePaths, muscle_paths, path_components
 
 __all__ = ["ShoulderModel", "Result"]
 
@@ -76,6 +77,10 @@ class Result:
     deltoid_moment: np.ndarray
     deltoid_locus_valid: np.ndarray
     deltoid_locus: np.ndarray
+    stability_demand: np.ndarray  # () Pa^2, extra sum of squared stresses of the constrained solution
+    stability_demand_cuff: np.ndarray  # () Pa^2, rotator-cuff share
+    stability_demand_deltoid: np.ndarray  # () Pa^2, deltoid share
+    stability_feasible: np.ndarray  # () bool, bounded forces can keep the force in the stability region
     valid: np.ndarray  # () bool: balanced solve and compressive contact force
     state: np.ndarray  # () StabilityState value (with hysteresis in streams and batches)
     compute_time: np.ndarray  # () s
@@ -141,7 +146,32 @@ class ShoulderModel:
         self._body_weight = anatomy.arm.body_mass * settings.gravity_mps2 if settings.gravity_mps2 > 0 else \
             anatomy.arm.body_mass * 9.80665
         self._solver = LoadSharingSolver(len(MUSCLE_NAMES))
+        self._G = region_polygon(self._bsa, settings.region_sides)
+        self._tan_bsa = tuple(math.tan(self._bsa[k]) for k in ("anterior", "posterior", "superior", "inferior"))
+        self._region = RegionLoadSharing(len(MUSCLE_NAMES), settings.region_sides, settings.penalty_weight)
+        self._mode = settings.load_sharing_mode
+        self._needs_region = self._mode != "paper" or settings.stability_demand
         self.default_external_point = anatomy.arm.hand_point.copy()
+        # constants of the kernel, in component form (see .vec3)
+        f = lambda v: tuple(float(x) for x in v)  # noqa: E731
+        self._R_rest = rows(anatomy.R_thorax_scapula_rest, False)
+        self._R_sg_rows = rows(self._R_sg, False)
+        self._origin_c = tuple(np.ascontiguousarray(self._origins[:, k]) for k in range(3))
+        self._insertion_c = tuple(np.ascontiguousarray(self._insertions[:, k]) for k in range(3))
+        self._centre_c = f(anatomy.head_centre)
+        self._g_c = f(self._g_thorax)
+        arm = anatomy.arm
+        self._arm_mass = float(arm.mass)
+        self._arm_com = f(arm.com)
+        self._hand_point = f(arm.hand_point)
+        self._arm_I = rows(arm.inertia, False)
+        p = np.asarray(arm.hand_point, float)
+        self._hand_P = rows(np.dot(p, p) * np.eye(3) - np.outer(p, p), False)
+        self._pcsa = anatomy.pcsa
+        self._origin_rows = [tuple(o) for o in self._origins.tolist()]
+        self._insertion_rows = [tuple(i) for i in self._insertions.tolist()]
+        self._fmax_list = self.max_forces.tolist()
+        self._mp_cache = (None, None)
 
     # -- construction ----------------------------------------------------------------------
     @classmethod
@@ -258,14 +288,41 @@ class ShoulderModel:
                     external_point=None) -> Result:
         """One sample (or a batch, leading axis) from a kinematic state."""
         t0 = time.perf_counter()
-        single = np.ndim(state.omega) == 1
-        st = state if not single else ArmState(*(np.asarray(getattr(state, f.name))[None]
-                                                 for f in dataclasses.fields(ArmState)))
-        n = st.omega.shape[0]
+        batch = np.ndim(state.omega) == 2
+        n = state.omega.shape[0] if batch else None
         hl, F, M, p = self._loads(n, hand_load_kg, external_force, external_moment, external_point)
-        res = self._evaluate(st, hl, F, M, p)
-        res.compute_time = np.full(n, (time.perf_counter() - t0) / n)
-        return res.sample(0) if single else res
+        m = ARRAY if batch else FLOAT
+        col = (lambda v: tuple(np.asarray(v, float)[:, i][:, None] for i in range(3))) if batch else \
+            (lambda v: tuple(np.asarray(v, float).tolist()))
+        res = self._kernel(m, rows(state.R_thorax_humerus, batch), rows(state.R_thorax_scapula, batch),
+                           col(state.omega), col(state.alpha), np.asarray(state.humerothoracic, float),
+                           hl[:, None] if batch else float(hl),
+                           None if F is None else (col(np.broadcast_to(F, (n, 3))) if batch else tuple(F.tolist())),
+                           None if M is None else (col(np.broadcast_to(M, (n, 3))) if batch else tuple(M.tolist())),
+                           tuple(np.asarray(p, float).tolist()))
+        dt = time.perf_counter() - t0
+        res.compute_time = np.full(n, dt / n) if batch else np.float64(dt)
+        return res
+
+    def solve_rotation(self, R_thorax_humerus, omega_thorax, alpha_thorax, angles, *, hand_load_kg=0.0,
+                       external_force=None, external_moment=None, external_point=None) -> Result:
+        """One sample from the arm's orientation and rates in the thorax frame (rhythm applied).
+
+        The fast entry point of streams: ``R_thorax_humerus`` (3, 3), ``omega_thorax``,
+        ``alpha_thorax`` (3,), ``angles`` the humerothoracic angles reported (3,). Inputs are
+        trusted (the stream validates them).
+        """
+        t0 = time.perf_counter()
+        R = rows(R_thorax_humerus, False)
+        w = mtv(R, tuple(omega_thorax))
+        a = mtv(R, tuple(alpha_thorax))
+        p = self.default_external_point if external_point is None else external_point
+        res = self._kernel(FLOAT, R, None, w, a, np.asarray(angles, float), float(hand_load_kg),
+                           None if external_force is None else tuple(float(x) for x in external_force),
+                           None if external_moment is None else tuple(float(x) for x in external_moment),
+                           tuple(float(x) for x in p))
+        res.compute_time = np.float64(time.perf_counter() - t0)
+        return res
 
     def solve_batch(self, t, q, qdot=None, *, zero_phase=False, scapula=None, hand_load_kg=None,
                     external_force=None, external_moment=None, external_point=None) -> Result:
@@ -304,69 +361,219 @@ class ShoulderModel:
             for k in range(len(t)):
                 w[k], a[k] = dif.update(t[k], R[k], None if w_meas is None else w_meas[k])
         Rt = np.swapaxes(R, -1, -2)
+        w_h = np.einsum("nij,nj->ni", Rt, w)
+        a_h = np.einsum("nij,nj->ni", Rt, a)
         if scapula is not None:
-            state = ArmState(R, Rs, np.einsum("nij,nj->ni", Rt, w), np.einsum("nij,nj->ni", Rt, a),
-                             yxy_from_matrix(R))
+            state = ArmState(R, Rs, w_h, a_h, yxy_from_matrix(R))
         else:
-            state = self.state_from_rotation(R, w, a, angles=q)
-        hl, F, M, p = self._loads(len(t), hand_load_kg, external_force, external_moment, external_point)
-        res = self._evaluate(state, hl, F, M, p)
+            state = ArmState(R, self.rhythm.R_thorax_scapula(self.anatomy.R_thorax_scapula_rest,
+                                                              yxy_from_matrix(R)[..., 1]), w_h, a_h, q)
+        res = self.solve_state(state, hand_load_kg=hand_load_kg, external_force=external_force,
+                               external_moment=external_moment, external_point=external_point)
         mon = self.make_monitor()
         res.state = np.array([mon.update(bool(v), float(m)) for v, m in zip(res.valid, res.anterior_margin)],
                              dtype=np.int64)
         res.compute_time = np.full(len(t), (time.perf_counter() - t0) / len(t))
         return res
 
-    # -- the pipeline (batched over a leading sample axis) ----------------------------------
-    def _evaluate(self, st: ArmState, hand_load, F_ext, M_ext, p_ext) -> Result:
+    # -- the physics, written once for one sample (floats) or many (arrays) -------------------
+    def _kernel(self, m, R_th, R_ts, w, al, q_ht, hl, F_e, M_e, p_e) -> Result:
+        """Everything after the kinematic state. ``m`` is the backend of :mod:`.vec3`.
+
+        One sample: 3-vector components are floats and each muscle is evaluated with floats
+        (the fastest form in Python). Many samples: components are (N, 1) arrays and muscle
+        quantities (N, 6) arrays, evaluated at once. The expressions are the same.
+        """
+        batch = m.batch
         an = self.anatomy
-        n = st.omega.shape[0]
-        R_th = st.R_thorax_humerus
-        R_sh = st.R_scapula_humerus
-        paths = self._paths(R_sh)
-        g_h = np.einsum("nji,j->ni", R_th, self._g_thorax)
-        mp = mass_properties(an.arm, hand_load)
-        D = required_moment(mp, st.omega, st.alpha, g_h, F_ext, M_ext, p_ext if F_ext is not None else None)
-        A = np.swapaxes(paths.moment, -1, -2) * self.max_forces  # (n, 3, 6)
-        act, status, resid, qps = self._share(A, D)
-        forces = act * self.max_forces
-        fvec = forces[..., None] * paths.direction  # (n, 6, 3) humerus frame
-        mvec = forces[..., None] * paths.moment
-        total = fvec.sum(axis=1)
-        f_h = contact_force(mp, total, st.omega, st.alpha, g_h, F_ext)
-        R_gh = self._R_gs @ R_sh  # humerus -> glenoid
-        to_g = lambda v: np.einsum("nij,n...j->n...i", R_gh, v)  # noqa: E731
-        f_g = to_g(f_h)
-        cuff_f = to_g(fvec[:, ROTATOR_CUFF].sum(axis=1))
-        cuff_m = to_g(mvec[:, ROTATOR_CUFF].sum(axis=1))
-        delt_f = to_g(fvec[:, DELTOID].sum(axis=1))
-        delt_m = to_g(mvec[:, DELTOID].sum(axis=1))
-        dirs_g = to_g(paths.direction)
-        r_gl = an.glenoid.radius
-        cv, cx, cy = locus(f_g, r_gl)
-        rv, rx, ry = locus(cuff_f, r_gl)
-        dv, dx, dy = locus(delt_f, r_gl)
-        ap, si = force_angles(f_g)
-        m_ap, m_si = force_angles(dirs_g)
-        margin = self._bsa["anterior"] - ap
-        mag = np.linalg.norm(f_g, axis=-1)
-        balanced = status <= SolveStatus.BOUNDED
-        valid = balanced & cv
-        inside = inside_region(ap, si, self._bsa) & cv
+        if R_ts is None:  # scapulohumeral rhythm, in component form
+            s = m.maximum(m.acos(m.clip(R_th[1][1], -1.0, 1.0)) - self.rhythm.onset, 0.0) / (self.rhythm.ratio + 1.0)
+            c, sn = m.cos(s), m.sin(s)
+            Rr = self._R_rest
+            R_ts = tuple((Rr[i][0], Rr[i][1] * c - Rr[i][2] * sn, Rr[i][1] * sn + Rr[i][2] * c) for i in range(3))
+        R_sh = mtm(R_ts, R_th)
+        R_gh = mtm(self._R_sg_rows, R_sh)  # humerus -> glenoid
+        fmax = self.max_forces
+        # muscle paths over the head sphere, humerus frame (origins: o_h = R_sh^T o_s)
+        if batch:
+            Os = self._origin_c
+            O = tuple(R_sh[0][k] * Os[0] + R_sh[1][k] * Os[1] + R_sh[2][k] * Os[2] for k in range(3))
+            length, wrapped, d, _, mom, _ = path_components(O, self._insertion_c, self._centre_c, an.head_radius)
+            dg = mv(R_gh, d)
+            A = np.stack([mom[0] * fmax, mom[1] * fmax, mom[2] * fmax], 1)
+        else:
+            paths = [path_components(mtv(R_sh, o), i, self._centre_c, an.head_radius, FLOAT)
+                     for o, i in zip(self._origin_rows, self._insertion_rows)]
+            length = np.array([p[0] for p in paths])
+            wrapped = np.array([p[1] for p in paths])
+            d = [p[2] for p in paths]
+            mom = [p[4] for p in paths]
+            dg = [mv(R_gh, x) for x in d]
+            A = [[mj[k] * fj for mj, fj in zip(mom, self._fmax_list)] for k in range(3)]
+        # inverse dynamics (humerus frame)
+        g = mtv(R_th, self._g_c)
+        mass, com, I = self._mass_properties(hl, batch)
+        D = sub(add(mv(I, al), cross(w, mv(I, w))), cross(com, scale(g, mass)))
+        if F_e is not None:
+            D = sub(D, cross(p_e, F_e))
+        if M_e is not None:
+            D = sub(D, M_e)
+        # force on the glenoid not carried by the muscles: gravity, inertia, external force
+        f0 = scale(sub(g, add(cross(al, com), cross(w, cross(w, com)))), mass)
+        if F_e is not None:
+            f0 = add(f0, F_e)
+        # load sharing, then the resultants (glenoid frame)
+        CUFF, DELT = slice(3, 6), slice(0, 3)
+        if batch:
+            Dn = np.hstack(D)
+            act, status, resid, qps = self._share(A, Dn)
+            n_s = act.shape[0]
+            feas = np.ones(n_s, dtype=bool)
+            demand = np.zeros((n_s, 3))
+            if self._needs_region:
+                C = np.stack([dg[0] * fmax, dg[1] * fmax, dg[2] * fmax], 1)
+                f0g = np.hstack(mv(R_gh, f0))
+                for i in range(n_s):
+                    act[i], feas[i], demand[i], resid[i], extra = self._region_one(
+                        act[i], int(status[i]), resid[i], A[i], Dn[i], C[i], f0g[i])
+                    qps[i] += extra
+            demand = tuple(demand[:, k][:, None] for k in range(3))
+            forces = act * fmax
+            fsum = lambda comps, sl: tuple((forces[:, sl] * x[:, sl]).sum(axis=1, keepdims=True) for x in comps)  # noqa: E731
+            dirs_g = np.stack(dg, -1)
+            total = fsum(dg, slice(None))
+            cuff_f, delt_f = fsum(dg, CUFF), fsum(dg, DELT)
+            cuff_m, delt_m = mv(R_gh, fsum(mom, CUFF)), mv(R_gh, fsum(mom, DELT))
+        else:
+            r = self._solver.solve(A, D)
+            act, status, resid, qps = r.a, int(r.status), r.residual, r.qp_solves
+            if self._needs_region:
+                C = np.array([[v[k] * fj for v, fj in zip(dg, self._fmax_list)] for k in range(3)])
+                act, feas, demand, resid, extra = self._region_one(act, status, resid, np.array(A), np.array(D), C,
+                                                                   np.array(mv(R_gh, f0)))
+                qps += extra
+            else:
+                feas, demand = True, (0.0, 0.0, 0.0)
+            fl = [a * f for a, f in zip(act.tolist(), self._fmax_list)]
+            forces = np.array(fl)
+            dirs_g = np.array(dg)
+            # resultants of the deltoid (muscles 0-2) and the rotator cuff (3-5), in one pass
+            sums = [[0.0] * 3 for _ in range(4)]  # deltoid force, cuff force, deltoid moment, cuff moment
+            for j, (f, v, mo) in enumerate(zip(fl, dg, mom)):
+                sf, sm = sums[j // 3], sums[2 + j // 3]
+                sf[0] += f * v[0]
+                sf[1] += f * v[1]
+                sf[2] += f * v[2]
+                sm[0] += f * mo[0]
+                sm[1] += f * mo[1]
+                sm[2] += f * mo[2]
+            delt_f, cuff_f = tuple(sums[0]), tuple(sums[1])
+            delt_m, cuff_m = mv(R_gh, tuple(sums[2])), mv(R_gh, tuple(sums[3]))
+            total = add(delt_f, cuff_f)
+        f_g = add(total, mv(R_gh, f0))
+        # stability measures
+        rg = an.glenoid.radius
+        bsa = self._bsa
+
+        def locus_of(f):
+            mag = norm(f, m.sqrt)
+            valid = (mag > MIN_FORCE) & (f[2] < 0.0)
+            k = m.where(valid, rg / m.maximum(mag, MIN_FORCE), 0.0)
+            return valid, f[0] * k, f[1] * k, mag
+
+        cv, cx, cy, mag = locus_of(f_g)
+        rv, rx, ry, _ = locus_of(cuff_f)
+        dv, dx, dy, _ = locus_of(delt_f)
+        ap = m.atan2(f_g[0], -f_g[2])
+        si = m.atan2(f_g[1], -f_g[2])
+        m_ap = np.arctan2(dirs_g[..., 0], -dirs_g[..., 2])  # dirs_g: (..., 6, 3)
+        m_si = np.arctan2(dirs_g[..., 1], -dirs_g[..., 2])
+        margin = bsa["anterior"] - ap
+        # inside the elliptic cone of the balance stability angles (see .stability)
+        depth = m.maximum(-f_g[2], MIN_FORCE)
+        t_ap = f_g[0] / (depth * m.where(f_g[0] >= 0.0, self._tan_bsa[0], self._tan_bsa[1]))
+        t_si = f_g[1] / (depth * m.where(f_g[1] >= 0.0, self._tan_bsa[2], self._tan_bsa[3]))
+        inside = (t_ap * t_ap + t_si * t_si <= 1.0) & cv
+        valid = ((status[:, None] if batch else status) <= SolveStatus.BOUNDED) & cv
+        feas_c = feas[:, None] if batch else feas
+        unstable = margin < self.settings.threshold
+        if self._mode == "constrained":  # the force is kept inside when possible: infeasibility is the alarm
+            unstable = ~feas_c if batch else not feas_c
+        state = m.where(valid, m.where(unstable, int(StabilityState.UNSTABLE), int(StabilityState.STABLE)),
+                        int(StabilityState.UNKNOWN))
+        gh = yxy_rows(R_sh, m)
+        if batch:
+            v3 = np.hstack
+            sc = lambda x: np.asarray(x)[:, 0] if np.ndim(x) == 2 else np.asarray(x)  # noqa: E731
+            xy = lambda a, b: np.hstack([a, b])  # noqa: E731
+        else:
+            v3 = np.array
+            sc = lambda x: x  # noqa: E731
+            xy = lambda a, b: np.array([a, b])  # noqa: E731
         return Result(
-            humerothoracic=np.asarray(st.humerothoracic, dtype=float), glenohumeral=st.glenohumeral,
-            omega=st.omega, alpha=st.alpha, hand_load_kg=np.asarray(hand_load, dtype=float),
-            required_moment=D, muscle_forces=forces, muscle_stresses=forces / an.pcsa, activations=act,
-            muscle_lengths=paths.length, muscle_wrapped=paths.wrapped, muscle_directions=dirs_g,
+            humerothoracic=q_ht, glenohumeral=v3(gh), omega=v3(w), alpha=v3(al), hand_load_kg=sc(hl),
+            required_moment=v3(D), muscle_forces=forces, muscle_stresses=forces / self._pcsa, activations=act,
+            muscle_lengths=length, muscle_wrapped=wrapped, muscle_directions=dirs_g,
             muscle_anterior_angles=m_ap, muscle_superior_angles=m_si, status=status, moment_residual=resid,
-            saturated=np.any(act >= 1.0 - 1e-9, axis=-1), qp_solves=qps, contact_force=f_g,
-            contact_force_magnitude=mag, contact_force_bw=mag / self._body_weight, contact_locus_valid=cv,
-            contact_locus=np.stack([cx, cy], -1), anterior_angle=ap, superior_angle=si, anterior_margin=margin,
-            inside_region=inside, rotator_cuff_force=cuff_f, rotator_cuff_moment=cuff_m,
-            rotator_cuff_locus_valid=rv, rotator_cuff_locus=np.stack([rx, ry], -1), deltoid_force=delt_f,
-            deltoid_moment=delt_m, deltoid_locus_valid=dv, deltoid_locus=np.stack([dx, dy], -1), valid=valid,
-            state=instantaneous_state(valid, margin, self.settings.threshold).astype(np.int64),
-            compute_time=np.zeros(n))
+            saturated=(act >= 1.0 - 1e-9).any(axis=-1), qp_solves=qps, contact_force=v3(f_g),
+            contact_force_magnitude=sc(mag), contact_force_bw=sc(mag / self._body_weight), contact_locus_valid=sc(cv),
+            contact_locus=xy(cx, cy), anterior_angle=sc(ap), superior_angle=sc(si), anterior_margin=sc(margin),
+            inside_region=sc(inside), rotator_cuff_force=v3(cuff_f), rotator_cuff_moment=v3(cuff_m),
+            rotator_cuff_locus_valid=sc(rv), rotator_cuff_locus=xy(rx, ry), deltoid_force=v3(delt_f),
+            deltoid_moment=v3(delt_m), deltoid_locus_valid=sc(dv), deltoid_locus=xy(dx, dy),
+            stability_demand=sc(demand[0]), stability_demand_cuff=sc(demand[1]), stability_demand_deltoid=sc(demand[2]),
+            stability_feasible=sc(feas_c), valid=sc(valid),
+            state=sc(state), compute_time=0.0)
+
+    def _region_one(self, act, status, resid, A, D, C, f0g):
+        """The load-sharing mode and the stability demand for one sample (numpy arrays).
+
+        Returns (activations, region feasible, (demand, cuff share, deltoid share) [Pa^2],
+        moment residual, extra OSQP solves).
+        """
+        zero = (0.0, 0.0, 0.0)
+        if status > SolveStatus.BOUNDED:  # the moment balance itself is impossible
+            return act, False, zero, resid, 0
+        G = self._G
+        if (G @ (C @ act + f0g)).min() >= -self._region.tol_feasible * self._body_weight:
+            return act, True, zero, resid, 0  # the paper solution already keeps the force inside
+        H = (G @ C) / self._body_weight
+        h = -(G @ f0g) / self._body_weight
+        solves = 0
+        cons = None
+        if self._mode == "constrained" or self.settings.stability_demand:
+            cons = self._region.constrained(A, D, H, h)
+            solves += cons.qp_solves
+        if self._mode == "penalty" and self.settings.penalty_weight == 0.0:
+            chosen = None  # no cost on the violation: the paper solution
+        elif self._mode == "penalty":
+            chosen = self._region.penalty(A, D, H, h)
+            solves += chosen.qp_solves
+        else:
+            chosen = cons
+        if cons is not None and cons.a is not None:
+            k2 = self.anatomy.max_stress ** 2
+            sq_c, sq_p = cons.a * cons.a, act * act
+            demand = (float(k2 * (sq_c.sum() - sq_p.sum())), float(k2 * (sq_c[3:].sum() - sq_p[3:].sum())),
+                      float(k2 * (sq_c[:3].sum() - sq_p[:3].sum())))
+            feasible = cons.feasible
+        else:
+            demand, feasible = zero, chosen is not None and chosen.feasible
+        if self._mode == "paper" or chosen is None or chosen.a is None:
+            return act, feasible, demand, resid, solves
+        r = A @ chosen.a - D
+        return chosen.a, feasible, demand, float(math.sqrt(r @ r)), solves
+
+    def _mass_properties(self, hl, batch):
+        """(mass, centre of mass, inertia about the joint centre) of the arm with a load ``hl`` in the hand."""
+        if not batch and hl == self._mp_cache[0]:
+            return self._mp_cache[1]
+        mass = self._arm_mass + hl
+        com = scale(add(scale(self._arm_com, self._arm_mass), scale(self._hand_point, hl)), 1.0 / mass)
+        I = tuple(tuple(self._arm_I[i][j] + hl * self._hand_P[i][j] for j in range(3)) for i in range(3))
+        if not batch:
+            self._mp_cache = (hl, (mass, com, I))
+        return mass, com, I
 
     def _share(self, A, D):
         n = A.shape[0]

@@ -32,7 +32,8 @@ import math
 
 import numpy as np
 
-from .rotations import exp_map, log_map
+from .rotations import log_map
+from .vec3 import exp_rows, log_rows, mm, mmt, rows, scale
 
 __all__ = ["RotationDifferentiator", "zero_phase_rates", "tracker_gains"]
 
@@ -65,8 +66,8 @@ class RotationDifferentiator:
     def reset(self):
         self._t = None
         self._R = None
-        self._w = np.zeros(3)
-        self._a = np.zeros(3)
+        self._w = (0.0, 0.0, 0.0)
+        self._a = (0.0, 0.0, 0.0)
         self._elapsed = 0.0
         self.samples = 0  # since the last (re)start
         self.restarts = 0
@@ -77,12 +78,17 @@ class RotationDifferentiator:
         return self._t is not None and self._elapsed >= 3.0 / (2.0 * math.pi * self.cutoff_hz)
 
     def update(self, t: float, R, omega_measured=None):
-        """Feed one sample; returns (omega, alpha), thorax frame [rad/s, rad/s^2].
+        """Feed one sample; returns (omega, alpha), thorax frame [rad/s, rad/s^2], as arrays.
 
-        ``t`` must increase strictly; a non-increasing ``t`` raises ValueError (callers reject
-        such samples before calling). ``omega_measured`` (thorax frame) is used as is when given.
+        ``R`` is R_thorax_humerus, a (3, 3) array or its rows. ``t`` must increase strictly; a
+        non-increasing ``t`` raises ValueError (callers reject such samples before calling).
+        ``omega_measured`` (thorax frame) is used as is when given.
         """
-        R = np.asarray(R, dtype=float)
+        w, a = self.update_rows(t, rows(R, False) if isinstance(R, np.ndarray) else R, omega_measured)
+        return np.array(w), np.array(a)
+
+    def update_rows(self, t: float, R, omega_measured=None):
+        """:meth:`update` with ``R`` as rows of floats; returns two 3-tuples of floats."""
         if self._t is not None:
             dt = t - self._t
             if not dt > 0.0:
@@ -92,34 +98,35 @@ class RotationDifferentiator:
                 self._t = None
         if self._t is None:
             self._t, self._R, self._elapsed = t, R, 0.0
-            self._w = np.zeros(3) if omega_measured is None else np.asarray(omega_measured, float).copy()
-            self._a = np.zeros(3)
+            self._w = (0.0, 0.0, 0.0) if omega_measured is None else tuple(float(x) for x in omega_measured)
+            self._a = (0.0, 0.0, 0.0)
             self.samples = 1
-            return self._w.copy(), self._a.copy()
+            return self._w, self._a
         dt = t - self._t
+        w, a = self._w, self._a
         if omega_measured is None:
             g1, g2, g3 = tracker_gains(self.cutoff_hz, dt)
-            R_pred = exp_map(self._w * dt + 0.5 * self._a * dt * dt) @ self._R
-            e = log_map(R @ R_pred.T)
-            self._R = exp_map(g1 * e) @ R_pred
-            self._w = self._w + self._a * dt + (g2 / dt) * e
-            self._a = self._a + (2.0 * g3 / (dt * dt)) * e
+            hdt2 = 0.5 * dt * dt
+            R_pred = mm(exp_rows((w[0] * dt + a[0] * hdt2, w[1] * dt + a[1] * hdt2, w[2] * dt + a[2] * hdt2)), self._R)
+            e = log_rows(mmt(R, R_pred))  # innovation, thorax frame
+            self._R = mm(exp_rows(scale(e, g1)), R_pred)
+            kv, ka = g2 / dt, 2.0 * g3 / (dt * dt)
+            self._w = (w[0] + a[0] * dt + kv * e[0], w[1] + a[1] * dt + kv * e[1], w[2] + a[2] * dt + kv * e[2])
+            self._a = (a[0] + ka * e[0], a[1] + ka * e[1], a[2] + ka * e[2])
+            out_w = self._w
         else:
             th = math.exp(-2.0 * math.pi * self.cutoff_hz * dt)
-            w_meas = np.asarray(omega_measured, dtype=float)
-            w_pred = self._w + self._a * dt
-            e = w_meas - w_pred
-            self._w = w_pred + (1.0 - th * th) * e
-            self._a = self._a + ((1.0 - th) ** 2 / dt) * e
+            wm = tuple(float(x) for x in omega_measured)
+            kw, ka = 1.0 - th * th, (1.0 - th) ** 2 / dt
+            e = tuple(wm[i] - (w[i] + a[i] * dt) for i in range(3))
+            self._w = tuple(w[i] + a[i] * dt + kw * e[i] for i in range(3))
+            self._a = tuple(a[i] + ka * e[i] for i in range(3))
             self._R = R
-            self._t = t
-            self._elapsed += dt
-            self.samples += 1
-            return w_meas.copy(), self._a.copy()
+            out_w = wm
         self._t = t
         self._elapsed += dt
         self.samples += 1
-        return self._w.copy(), self._a.copy()
+        return out_w, self._a
 
 
 def zero_phase_rates(t, R, cutoff_hz: float = 10.0, omega=None):

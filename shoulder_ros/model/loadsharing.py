@@ -27,6 +27,7 @@ Every returned force is finite and within the bounds.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,41 +97,102 @@ class LoadSharingSolver:
         tri_ptr = np.r_[0, np.cumsum(np.arange(1, n + 1))].astype(np.int64)
         self._tri = (tri_idx, np.repeat(np.arange(n), np.arange(1, n + 1)))
         P2 = sp.csc_matrix((np.ones(len(tri_idx)), tri_idx, tri_ptr), shape=(n, n))
+        self._active = None  # active set (lower, upper) of the last bounded solve
         self._ls = osqp.OSQP()
         self._ls.setup(P2, np.zeros(n), sp.csc_matrix(sp.eye(n, format="csc")), np.zeros(n), np.ones(n), **settings)
 
     # -- helpers -----------------------------------------------------------------------------
     @staticmethod
     def closed_form(A, D):
-        """Eq. 7 in normalised variables, or None when A A^T is singular."""
-        M = A @ A.T
-        if not np.all(np.isfinite(M)) or np.linalg.cond(M) > 1e12:
+        """Eq. 7 in normalised variables (a list), or None when A A^T is (nearly) singular."""
+        Ar = A.tolist() if isinstance(A, np.ndarray) else A
+        n = len(Ar[0])
+        lam = _solve_spd3(_gram(Ar, range(n)), [float(x) for x in D])
+        if lam is None:
             return None
-        return A.T @ np.linalg.solve(M, D)
+        return _combine(Ar, lam, range(n))
 
-    def _refine(self, A, D, a, tol=1e-7):
-        """Exact solution on OSQP's active set, if it passes the KKT check; else None."""
-        lower = a <= tol
-        upper = a >= 1.0 - tol
-        free = ~(lower | upper)
-        if free.sum() < 3:
+    def _kkt(self, Ar, D, lower, upper):
+        """Exact optimum (a list) for the active set (lower, upper index tuples), if it passes KKT."""
+        n = self.n
+        free = [j for j in range(n) if j not in lower and j not in upper]
+        if len(free) < 3:
             return None
-        Af = A[:, free]
-        b = D - A[:, upper].sum(axis=1)
-        M = Af @ Af.T
-        if np.linalg.cond(M) > 1e12:
+        b = list(D)
+        for j in upper:
+            b[0] -= Ar[0][j]
+            b[1] -= Ar[1][j]
+            b[2] -= Ar[2][j]
+        lam = _solve_spd3(_gram(Ar, free), b)
+        if lam is None:
             return None
-        lam = np.linalg.solve(M, b)
-        g = A.T @ lam  # stationarity: a_free = g_free
+        g = _combine(Ar, lam, range(n))  # stationarity: a_free = g_free
         slack = 1e-9
-        if np.any(g[free] < -slack) or np.any(g[free] > 1.0 + slack):
-            return None
-        if np.any(g[lower] > slack) or np.any(g[upper] < 1.0 - slack):
-            return None
-        out = np.zeros_like(a)
-        out[upper] = 1.0
-        out[free] = np.clip(g[free], 0.0, 1.0)
+        for j in free:
+            if g[j] < -slack or g[j] > 1.0 + slack:
+                return None
+        for j in lower:
+            if g[j] > slack:
+                return None
+        for j in upper:
+            if g[j] < 1.0 - slack:
+                return None
+        out = [0.0] * n
+        for j in upper:
+            out[j] = 1.0
+        for j in free:
+            out[j] = min(max(g[j], 0.0), 1.0)
         return out
+
+    def _refine(self, A, D, a, tol=1e-7, max_iter=12):
+        """Exact optimum near OSQP's solution ``a``: a short active-set search from its active set.
+
+        The bounds OSQP leaves active (within ``tol``) start the search; each step solves the
+        equality-constrained problem on the free variables exactly and moves the most violating
+        variable into or out of the active set, until the KKT conditions hold. Returns None when
+        no exact optimum is found within ``max_iter`` steps (the caller keeps OSQP's answer).
+        """
+        Ar = A.tolist()
+        lower = set(int(j) for j in np.flatnonzero(a <= tol))
+        upper = set(int(j) for j in np.flatnonzero(a >= 1.0 - tol))
+        slack = 1e-9
+        for _ in range(max_iter):
+            # at least three free variables are needed to meet three moment equations
+            while self.n - len(lower) - len(upper) < 3:
+                cands = [(a[j], j, lower) for j in lower] + [(1.0 - a[j], j, upper) for j in upper]
+                _, j, which = max(cands)
+                which.discard(j)
+            free = [j for j in range(self.n) if j not in lower and j not in upper]
+            up = sorted(upper)
+            b = D - A[:, up].sum(axis=1) if up else D
+            lam = _solve_spd3(_gram(Ar, free), [float(x) for x in b])
+            if lam is None:
+                return None
+            g = np.array(_combine(Ar, lam, range(self.n)))
+            worst, move = slack, None
+            for j in free:  # primal feasibility of the free variables
+                if -g[j] > worst:
+                    worst, move = -g[j], (j, lower, None)
+                if g[j] - 1.0 > worst:
+                    worst, move = g[j] - 1.0, (j, upper, None)
+            for j in lower:  # sign of the bound multipliers
+                if g[j] > worst:
+                    worst, move = g[j], (j, None, lower)
+            for j in upper:
+                if 1.0 - g[j] > worst:
+                    worst, move = 1.0 - g[j], (j, None, upper)
+            if move is None:
+                out = np.zeros(self.n)
+                out[up] = 1.0
+                out[free] = np.clip(g[free], 0.0, 1.0)
+                self._active = (tuple(sorted(lower)), tuple(up))
+                return out
+            j, into, out_of = move
+            if into is not None:
+                into.add(j)
+            else:
+                out_of.discard(j)
+        return None
 
     def _solve_balanced(self, A, D, delta=0.0):
         """QP 1 for target D (equality relaxed by ``delta``); returns a or None."""
@@ -154,22 +216,41 @@ class LoadSharingSolver:
 
     # -- public ------------------------------------------------------------------------------
     def solve(self, A, D) -> LoadSharingResult:
-        """Normalised forces for the moment constraint ``A a = D`` (A: (3, n), D: (3,) N m)."""
-        A = np.asarray(A, dtype=float)
-        D = np.asarray(D, dtype=float)
+        """Normalised forces for the moment constraint ``A a = D`` (A: (3, n), D: (3,) N m).
+
+        Order of attempts: the closed form; the exact optimum on the active set of the previous
+        bounded solve, then on the one the closed form suggests (each accepted only if it
+        passes the KKT test, so the result is the unique optimum either way); OSQP; the best
+        effort. ``A`` may be an array or three lists (rows).
+        """
+        Ar = A.tolist() if isinstance(A, np.ndarray) else A
+        Dl = [float(x) for x in D]
         tol = self.tol_residual
-        a = self.closed_form(A, D)
-        if a is not None and np.all(a >= 0.0) and np.all(a <= 1.0):
-            return LoadSharingResult(a, SolveStatus.CLOSED_FORM, float(np.linalg.norm(A @ a - D)), 0)
+        a = self.closed_form(Ar, Dl)
+        if a is not None and min(a) >= 0.0 and max(a) <= 1.0:
+            return LoadSharingResult(np.array(a), SolveStatus.CLOSED_FORM, _resid(Ar, a, Dl), 0)
+        guesses = [] if self._active is None else [self._active]
+        if a is not None:
+            guesses.append((tuple(j for j, x in enumerate(a) if x < 0.0), tuple(j for j, x in enumerate(a) if x > 1.0)))
+        for lower, upper in guesses:
+            x = self._kkt(Ar, Dl, lower, upper)
+            if x is not None:
+                r = _resid(Ar, x, Dl)
+                if r <= tol:
+                    self._active = (lower, upper)
+                    return LoadSharingResult(np.array(x), SolveStatus.BOUNDED, r, 0)
+        A = np.array(Ar)
+        D = np.array(Dl)
         solves = 1
         x = self._solve_balanced(A, D)
         if x is not None:
             refined = self._refine(A, D, x)
             x = refined if refined is not None else x
-            r = float(np.linalg.norm(A @ x - D))
+            r = _resid(Ar, x.tolist(), Dl)
             if r <= tol:
                 return LoadSharingResult(x, SolveStatus.BOUNDED, r, solves)
         # Best effort: least residual first, then least stress at the reachable moment D*.
+        self._active = None
         solves += 1
         p = self._project(A, D)
         if p is None:
@@ -180,4 +261,151 @@ class LoadSharingSolver:
         x = self._solve_balanced(A, D_star, delta)
         if x is None or np.linalg.norm(A @ x - D_star) > np.linalg.norm(A @ p - D_star) + 1e-6:
             x = p
-        return LoadSharingResult(x, SolveStatus.BEST_EFFORT, float(np.linalg.norm(A @ x - D)), solves)
+        return LoadSharingResult(x, SolveStatus.BEST_EFFORT, _resid(Ar, x.tolist(), Dl), solves)
+
+
+def _gram(Ar, idx):
+    """Rows of A[:, idx] A[:, idx]^T (symmetric 3x3) from A given as three lists."""
+    a0, a1, a2 = Ar
+    m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+    for j in idx:
+        x, y, z = a0[j], a1[j], a2[j]
+        m00 += x * x
+        m01 += x * y
+        m02 += x * z
+        m11 += y * y
+        m12 += y * z
+        m22 += z * z
+    return ((m00, m01, m02), (m01, m11, m12), (m02, m12, m22))
+
+
+def _combine(Ar, lam, idx):
+    """(A^T lam)_j for j in idx, as a list (all n entries when idx is range(n))."""
+    a0, a1, a2 = Ar
+    l0, l1, l2 = lam
+    return [l0 * a0[j] + l1 * a1[j] + l2 * a2[j] for j in idx]
+
+
+def _resid(Ar, a, D) -> float:
+    """|A a - D| with A given as three lists."""
+    s = 0.0
+    for row, d in zip(Ar, D):
+        e = sum(x * y for x, y in zip(row, a)) - d
+        s += e * e
+    return math.sqrt(s)
+
+
+def _solve_spd3(M, b):
+    """Solve the symmetric 3x3 system M x = b (lists of floats) by cofactors; None if singular."""
+    (a, b_, c), (_, d, e), (_, _, f) = M
+    c00 = d * f - e * e
+    c01 = c * e - b_ * f
+    c02 = b_ * e - c * d
+    det = a * c00 + b_ * c01 + c * c02
+    scale = (a + d + f) / 3.0
+    if not (det > 1e-12 * scale * scale * scale) or not math.isfinite(det):
+        return None
+    c11 = a * f - c * c
+    c12 = b_ * c - a * e
+    c22 = a * d - b_ * b_
+    x0, x1, x2 = b
+    inv = 1.0 / det
+    return ((c00 * x0 + c01 * x1 + c02 * x2) * inv,
+            (c01 * x0 + c11 * x1 + c12 * x2) * inv,
+            (c02 * x0 + c12 * x1 + c22 * x2) * inv)
+
+
+@dataclass
+class RegionResult:
+    a: np.ndarray  # (6,) normalised forces
+    feasible: bool  # the force direction could be kept inside the polygon
+    qp_solves: int
+
+
+class RegionLoadSharing:
+    """Load sharing that keeps the contact-force direction in the stability region.
+
+    The contact force on the glenoid is affine in the normalised forces, f = C a + f0 (glenoid
+    frame); the region is the polygonal cone G f >= 0 (:func:`.stability.region_polygon`),
+    i.e. ``H a >= h`` with H = G C / BW and h = -G f0 / BW (rows scaled to body weights BW).
+
+    * constrained: minimise sum a^2 subject to A a = D, 0 <= a <= 1 and H a >= h;
+    * penalty: minimise sum a^2 + w sum s^2 subject to A a = D, 0 <= a <= 1, H a + s >= h,
+      s >= 0 (s: how far the force lies outside each face, in body weights; zero cost inside).
+
+    When no bounded forces keep the force inside (the constrained problem is infeasible), the
+    answer is the penalty solution with a very large weight (``w_infeasible``): the least
+    violation, then the least stress, and ``feasible`` is False.
+
+    These small dense problems are solved with DAQP, a dual active-set method: the solutions
+    are exact (active-set, no iteration tolerance) and infeasibility is detected exactly, in
+    microseconds. (An ADMM solver such as OSQP needs hundreds to thousands of iterations to
+    certify infeasibility, which happens here for a fifth of the samples of a slow abduction.)
+    """
+
+    def __init__(self, n: int, sides: int, penalty_weight: float, *, w_infeasible: float = 1e6,
+                 tol_feasible: float = 1e-7):
+        import daqp  # noqa: PLC0415 - only needed when a region mode or the demand is used
+
+        self._daqp = daqp
+        self.n, self.k = n, sides
+        self.penalty_weight = float(penalty_weight)
+        self.w_infeasible = float(w_infeasible)
+        self.tol_feasible = float(tol_feasible)
+        k = sides
+        # constrained: simple bounds on a, then [A (equalities); H (inequalities)]
+        self._c_H = np.eye(n)
+        self._c_f = np.zeros(n)
+        self._c_A = np.zeros((3 + k, n))
+        self._c_bu = np.r_[np.ones(n), np.zeros(3), np.full(k, 1e30)]
+        self._c_bl = np.r_[np.zeros(n), np.zeros(3), np.zeros(k)]
+        self._c_sense = np.r_[np.zeros(n), np.full(3, 5), np.zeros(k)].astype(np.int32)
+        self._pen = {}
+
+    def _penalty_problem(self, w):
+        """Arrays of the penalty QP for weight ``w`` (built on first use)."""
+        if w not in self._pen:
+            n, k = self.n, self.k
+            H = np.diag(np.r_[np.ones(n), np.full(k, w)])
+            A = np.zeros((3 + k, n + k))
+            A[3:, n:] = np.eye(k)
+            bu = np.r_[np.ones(n), np.full(k, 1e30), np.zeros(3), np.full(k, 1e30)]
+            bl = np.r_[np.zeros(n), np.zeros(k), np.zeros(3), np.zeros(k)]
+            sense = np.r_[np.zeros(n + k), np.full(3, 5), np.zeros(k)].astype(np.int32)
+            self._pen[w] = (H, np.zeros(n + k), A, bu, bl, sense)
+        return self._pen[w]
+
+    def inside(self, H, h, a) -> bool:
+        return bool(np.all(H @ a - h >= -self.tol_feasible))
+
+    def constrained(self, A, D, H, h) -> RegionResult:
+        n = self.n
+        self._c_A[:3] = A
+        self._c_A[3:] = H
+        self._c_bu[n:n + 3] = D
+        self._c_bl[n:n + 3] = D
+        self._c_bl[n + 3:] = h
+        x, _, flag, _ = self._daqp.solve(self._c_H, self._c_f, self._c_A, self._c_bu, self._c_bl, self._c_sense)
+        if flag == 1 and np.all(np.isfinite(x)):
+            return RegionResult(np.clip(x, 0.0, 1.0), True, 1)
+        a, solves = self._penalty(A, D, H, h, self.w_infeasible)
+        return RegionResult(a, False, 1 + solves)
+
+    def penalty(self, A, D, H, h, w=None) -> RegionResult:
+        """Penalty-mode solution; ``a`` is None when the solver fails."""
+        w = self.penalty_weight if w is None else w
+        a, solves = self._penalty(A, D, H, h, w)
+        return RegionResult(a, a is not None and self.inside(H, h, a), solves)
+
+    def _penalty(self, A, D, H, h, w):
+        n, k = self.n, self.k
+        Hq, f, Ac, bu, bl, sense = self._penalty_problem(float(w))
+        Ac[:3, :n] = A
+        Ac[3:, :n] = H
+        bu[n + k:n + k + 3] = D
+        bl[n + k:n + k + 3] = D
+        bl[n + k + 3:] = h
+        x, _, flag, _ = self._daqp.solve(Hq, f, Ac, bu, bl, sense)
+        if flag == 1 and np.all(np.isfinite(x[:n])):
+            return np.clip(x[:n], 0.0, 1.0), 1
+        return None, 1

@@ -14,6 +14,8 @@ rotation matrices of shape (..., 3, 3). Angles are in radians.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
@@ -21,6 +23,7 @@ __all__ = [
     "rot_y",
     "matrix_from_yxy",
     "yxy_from_matrix",
+    "yxy_rows",
     "partial_velocities",
     "partial_velocities_rate",
     "angular_velocity_from_yxy",
@@ -87,6 +90,20 @@ def yxy_from_matrix(R):
     phi = np.where(regular, np.arctan2(-R[..., 0, 1], -R[..., 2, 1]), np.arctan2(R[..., 0, 2] * np.sign(R[..., 1, 1]), R[..., 0, 0]))
     psi = np.where(regular, np.arctan2(-R[..., 1, 0], R[..., 1, 2]), 0.0)
     return np.stack([phi, theta, psi], -1)
+
+
+def yxy_rows(R, m):
+    """:func:`yxy_from_matrix` in the component form of :mod:`.vec3` (backend ``m``)."""
+    theta = m.acos(m.clip(R[1][1], -1.0, 1.0))
+    st = m.sqrt(R[0][1] * R[0][1] + R[2][1] * R[2][1])
+    if not m.batch:
+        if st > SINGULAR_SIN:
+            return (math.atan2(-R[0][1], -R[2][1]), theta, math.atan2(-R[1][0], R[1][2]))
+        return (math.atan2(math.copysign(R[0][2], R[1][1]), R[0][0]), theta, 0.0)
+    regular = st > SINGULAR_SIN
+    phi = np.where(regular, np.arctan2(-R[0][1], -R[2][1]), np.arctan2(R[0][2] * np.sign(R[1][1]), R[0][0]))
+    psi = np.where(regular, np.arctan2(-R[1][0], R[1][2]), 0.0)
+    return (phi, theta, psi)
 
 
 def partial_velocities(q):

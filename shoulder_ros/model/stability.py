@@ -11,9 +11,13 @@ i.e. has a negative Z component.
 * Angles: the anterior-posterior angle of a force is its angle from the glenoid centre line
   (-Z) projected on the X-Z plane, positive anterior: atan2(F_x, -F_z); the superior-inferior
   angle likewise atan2(F_y, -F_z). The paper's Fig. 9 plots 90 deg minus the former.
-* Stability region: bounded per direction by the balance stability angles (anterior,
-  posterior, superior, inferior), interpolated as an ellipse between directions: a force is
-  inside when (ap / limit_ap)^2 + (si / limit_si)^2 <= 1, each limit chosen by the sign.
+* Stability region: the cone of directions bounded per direction by the balance stability
+  angles (anterior, posterior, superior, inferior) and interpolated as an ellipse between
+  them in the tangent plane of the centre line: a force is inside when it is compressive and
+  (tan(ap) / tan(limit_ap))^2 + (tan(si) / tan(limit_si))^2 <= 1, each limit chosen by the
+  sign (tan(ap) = F_x / -F_z). This is an elliptic cone in each quadrant, as in the direction
+  constraints of the Delft shoulder model; its polygonal inscribed approximation
+  (:func:`region_polygon`) is what the constrained load-sharing modes enforce.
 * Anterior stability margin: anterior balance stability angle minus the anterior angle.
 * Anterior-instability state with hysteresis (:class:`StabilityMonitor`).
 """
@@ -26,7 +30,7 @@ import math
 import numpy as np
 
 __all__ = ["StabilityState", "locus", "force_angles", "inside_region", "StabilityMonitor",
-           "instantaneous_state"]
+           "instantaneous_state", "rim_directions", "region_polygon"]
 
 #: A force whose magnitude is below this [N] has no direction (no locus, no angles).
 MIN_FORCE = 1e-9
@@ -56,10 +60,42 @@ def force_angles(force):
 
 
 def inside_region(ap, si, bsa: dict):
-    """True where the direction (ap, si) [rad] lies inside the elliptical stability region."""
+    """True where the direction with angles (ap, si) [rad] lies inside the stability region.
+
+    Only meaningful for compressive forces (|ap|, |si| < 90 deg); callers combine it with the
+    locus validity.
+    """
     lim_ap = np.where(ap >= 0.0, bsa["anterior"], bsa["posterior"])
     lim_si = np.where(si >= 0.0, bsa["superior"], bsa["inferior"])
-    return (ap / lim_ap) ** 2 + (si / lim_si) ** 2 <= 1.0
+    return (np.tan(ap) / np.tan(lim_ap)) ** 2 + (np.tan(si) / np.tan(lim_si)) ** 2 <= 1.0
+
+
+def rim_directions(bsa: dict, n: int) -> np.ndarray:
+    """Unit directions (n, 3) on the rim of the stability region, glenoid frame.
+
+    Direction k lies at azimuth 2 pi k / n around the centre line -Z (0 = anterior, pi/2 =
+    superior) on the ellipse x = tan(b_ap) cos, y = tan(b_si) sin of the plane z = -1, with the
+    balance stability angles b of that quadrant.
+    """
+    chi = 2.0 * np.pi * np.arange(n) / n
+    c, s = np.cos(chi), np.sin(chi)
+    ta = np.tan(np.where(c >= 0.0, bsa["anterior"], bsa["posterior"]))
+    ts = np.tan(np.where(s >= 0.0, bsa["superior"], bsa["inferior"]))
+    u = np.column_stack([ta * c, ts * s, -np.ones(n)])
+    return u / np.linalg.norm(u, axis=1)[:, None]
+
+
+def region_polygon(bsa: dict, sides: int) -> np.ndarray:
+    """Face normals G (sides, 3) of the polygonal cone inscribed in the stability region.
+
+    A force f (glenoid frame) points inside the polygon exactly when G f >= 0 row by row; the
+    vertices of the polygon are :func:`rim_directions`, so the polygon lies inside the region.
+    """
+    u = rim_directions(bsa, sides)
+    G = np.cross(u, np.roll(u, -1, axis=0))
+    G /= np.linalg.norm(G, axis=1)[:, None]
+    G *= np.sign(G @ np.array([0.0, 0.0, -1.0]))[:, None]  # the centre line is inside
+    return G
 
 
 def instantaneous_state(valid, margin, threshold):

@@ -22,7 +22,8 @@ import numpy as np
 
 from .core import Result, ShoulderModel
 from .loadsharing import SolveStatus
-from .rotations import angular_velocity_from_yxy, matrix_from_yxy
+from .rotations import angular_velocity_from_yxy
+from .vec3 import mv, yxy_matrix_rows
 
 __all__ = ["StabilityStream", "StreamOutput", "Rejection", "StreamStats", "DEFAULT_JOINT_NAMES",
            "REJECT_REASONS", "AUX_REJECT_REASONS"]
@@ -82,6 +83,8 @@ class StreamStats:
     hand_load_lapsed: int = 0  # samples where a hand load had timed out (used zero)
     wrench_lapsed: int = 0  # samples where an interaction wrench had timed out (used zero)
     unstable_samples: int = 0
+    region_infeasible: int = 0  # samples where no bounded forces keep the force in the stability region
+    last_demand: float = 0.0  # Pa^2, stability demand of the last processed sample
     compute_times: collections.deque = field(default_factory=lambda: collections.deque(maxlen=4096))
     receive_times: collections.deque = field(default_factory=lambda: collections.deque(maxlen=8192))
 
@@ -100,6 +103,17 @@ class StreamStats:
         """Samples received per second over the last ``window_s`` (monotonic clock)."""
         n = sum(1 for t in self.receive_times if now_s - t <= window_s)
         return n / window_s
+
+
+def _finite(res: Result) -> bool:
+    """True when every published number of a single-sample result is finite."""
+    vec = np.concatenate([res.muscle_forces, res.contact_force, res.rotator_cuff_force, res.rotator_cuff_moment,
+                          res.deltoid_force, res.deltoid_moment, res.muscle_anterior_angles, res.contact_locus,
+                          res.rotator_cuff_locus, res.deltoid_locus, res.glenohumeral, res.muscle_stresses])
+    return bool(np.isfinite(vec).all()) and all(math.isfinite(float(x)) for x in (
+        res.anterior_angle, res.superior_angle, res.anterior_margin, res.contact_force_magnitude,
+        res.contact_force_bw, res.moment_residual, res.stability_demand, res.stability_demand_cuff,
+        res.stability_demand_deltoid))
 
 
 class _Latest:
@@ -174,6 +188,8 @@ class StabilityStream:
         self._last_ns = None
         self._epoch_ns = None
         self._dts = collections.deque(maxlen=32)
+        self._period = None
+        self._since_period = 0
         self.last_input_monotonic = None
 
     # -- configuration at run time ----------------------------------------------------------
@@ -194,6 +210,8 @@ class StabilityStream:
         self._last_ns = None
         self._epoch_ns = None
         self._dts.clear()
+        self._period = None
+        self._since_period = 0
 
     @property
     def state(self):
@@ -280,11 +298,14 @@ class StabilityStream:
             if stamp_ns < self._last_ns:
                 return self._reject("out_of_order", f"stamp {stamp_ns} ns before {self._last_ns} ns")
             dt_ns = stamp_ns - self._last_ns
-            if len(self._dts) >= 8:
-                period = float(np.median(self._dts))
-                if dt_ns > self.gap_factor * period:
-                    st.lost += max(int(round(dt_ns / period)) - 1, 0)
+            if self._period is not None and dt_ns > self.gap_factor * self._period:
+                st.lost += max(int(round(dt_ns / self._period)) - 1, 0)
             self._dts.append(dt_ns)
+            self._since_period += 1
+            if len(self._dts) >= 8 and (self._period is None or self._since_period >= 16):
+                # nominal period: median of the recent stamp steps, refreshed every 16 samples
+                self._period = float(np.median(self._dts))
+                self._since_period = 0
         if from_receive:
             st.zero_stamps += 1
         if self._epoch_ns is None:
@@ -292,10 +313,10 @@ class StabilityStream:
         t = (stamp_ns - self._epoch_ns) * 1e-9
         t0 = time.perf_counter()
         try:
-            R = matrix_from_yxy(q)
-            w_meas = None if qd is None else R @ angular_velocity_from_yxy(q, qd)
+            R = yxy_matrix_rows(q[0], q[1], q[2])
+            w_meas = None if qd is None else mv(R, tuple(angular_velocity_from_yxy(q, qd).tolist()))
             restarts = self._dif.restarts
-            w, a = self._dif.update(t, R, w_meas)
+            w, a = self._dif.update_rows(t, R, w_meas)
             st.restarts += self._dif.restarts - restarts
             hand, lapsed = self._hand.at(stamp_ns, self.aux_timeout_ns)
             st.hand_load_lapsed += int(lapsed)
@@ -303,16 +324,15 @@ class StabilityStream:
                 hand = 0.0 if lapsed else self.model.settings.hand_load_kg
             wrench, wlapsed = self._wrench.at(stamp_ns, self.aux_timeout_ns)
             st.wrench_lapsed += int(wlapsed)
-            state = self.model.state_from_rotation(R, w, a, angles=q)
             if wrench is None:
-                res = self.model.solve_state(state, hand_load_kg=hand)
+                res = self.model.solve_rotation(R, w, a, q, hand_load_kg=hand)
             else:
-                res = self.model.solve_state(state, hand_load_kg=hand, external_force=wrench[0],
-                                             external_moment=wrench[1], external_point=self.wrench_point)
+                res = self.model.solve_rotation(R, w, a, q, hand_load_kg=hand, external_force=wrench[0],
+                                                external_moment=wrench[1], external_point=self.wrench_point)
         except Exception as err:  # noqa: BLE001 - counted, never propagated into a live node
             return self._reject("solver_error", f"{type(err).__name__}: {err}")
-        bad = [f for f, v in res.as_dict().items() if not np.all(np.isfinite(np.asarray(v, dtype=float)))]
-        if bad:
+        if not _finite(res):
+            bad = [f for f, v in res.as_dict().items() if not np.all(np.isfinite(np.asarray(v, dtype=float)))]
             return self._reject("non_finite_output", f"non-finite {', '.join(bad)}")
         res.state = np.int64(self._monitor.update(bool(res.valid), float(res.anterior_margin)))
         res.compute_time = np.float64(time.perf_counter() - t0)
@@ -325,5 +345,7 @@ class StabilityStream:
         st.failed += status == SolveStatus.FAILED
         st.saturated += bool(res.saturated)
         st.unstable_samples += int(res.state) == 2
+        st.region_infeasible += not bool(res.stability_feasible)
+        st.last_demand = float(res.stability_demand)
         return StreamOutput(stamp_ns=stamp_ns, result=res, stamp_from_receive_time=from_receive,
                             settling=not self._dif.settled, hand_load_kg=float(hand), wrench_applied=wrench is not None)
