@@ -433,7 +433,11 @@ class ShoulderModel:
             if self._needs_region:
                 C = np.stack([dg[0] * fmax, dg[1] * fmax, dg[2] * fmax], 1)
                 f0g = np.hstack(mv(R_gh, f0))
-                for i in range(n_s):
+                # samples whose paper solution already keeps the force inside need nothing more
+                f_paper = np.einsum("nij,nj->ni", C, act) + f0g
+                outside = (f_paper @ self._G.T).min(axis=1) < -self._region.tol_feasible * self._body_weight
+                feas[status > SolveStatus.BOUNDED] = False
+                for i in np.flatnonzero(outside & (status <= SolveStatus.BOUNDED)):
                     act[i], feas[i], demand[i], resid[i], extra = self._region_one(
                         act[i], int(status[i]), resid[i], A[i], Dn[i], C[i], f0g[i])
                     qps[i] += extra

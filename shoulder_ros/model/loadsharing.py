@@ -19,7 +19,10 @@ A = B diag(F_max).
    adduction demand: the six lines include no adductor), the best effort is lexicographic and
    therefore unique: first the least moment residual |A a - D| over the box (its image
    D* = A a* is unique), then the least stress among the forces reaching D*. D* depends
-   continuously on D, and so do the forces.
+   continuously on D, and so do the forces. Feasibility is decided by that first stage, and
+   both stages are solved with DAQP, a dual active-set method that is exact and certifies
+   infeasibility in microseconds (OSQP, an ADMM method, needs hundreds of iterations, i.e.
+   milliseconds, to certify it, and would stall a live stream).
 
 Every returned force is finite and within the bounds.
 """
@@ -92,14 +95,17 @@ class LoadSharingSolver:
         self._u1 = np.r_[np.zeros(3), np.ones(n)]
         self._qp = osqp.OSQP()
         self._qp.setup(P1, np.zeros(n), A1, self._l1, self._u1, **settings)
-        # QP 2 (best effort, stage 1): min 1/2 a^T A^T A a - (A^T D)^T a  s.t. 0 <= a <= 1.
-        tri_idx = np.concatenate([np.arange(j + 1) for j in range(n)]).astype(np.int64)
-        tri_ptr = np.r_[0, np.cumsum(np.arange(1, n + 1))].astype(np.int64)
-        self._tri = (tri_idx, np.repeat(np.arange(n), np.arange(1, n + 1)))
-        P2 = sp.csc_matrix((np.ones(len(tri_idx)), tri_idx, tri_ptr), shape=(n, n))
         self._active = None  # active set (lower, upper) of the last bounded solve
-        self._ls = osqp.OSQP()
-        self._ls.setup(P2, np.zeros(n), sp.csc_matrix(sp.eye(n, format="csc")), np.zeros(n), np.ones(n), **settings)
+        self.osqp_solves = 0  # OSQP solves so far (for benchmarks)
+        # best effort (DAQP): box bounds as simple bounds, then the moment rows as ranges
+        import daqp  # noqa: PLC0415
+
+        self._daqp = daqp
+        self._no_rows = np.zeros((0, n))
+        self._ones, self._zeros = np.ones(n), np.zeros(n)
+        self._eye = np.eye(n)
+        self._box_sense = np.zeros(n, dtype=np.int32)
+        self._range_sense = np.zeros(n + 3, dtype=np.int32)
 
     # -- helpers -----------------------------------------------------------------------------
     @staticmethod
@@ -195,7 +201,8 @@ class LoadSharingSolver:
         return None
 
     def _solve_balanced(self, A, D, delta=0.0):
-        """QP 1 for target D (equality relaxed by ``delta``); returns a or None."""
+        """The bounded QP with OSQP for target D (equality relaxed by ``delta``); returns a or None."""
+        self.osqp_solves += 1
         self._Ax.reshape(self.n, 4)[:, :3] = A.T
         self._l1[:3] = D - delta
         self._u1[:3] = D + delta
@@ -206,13 +213,21 @@ class LoadSharingSolver:
         return np.clip(res.x, 0.0, 1.0)
 
     def _project(self, A, D):
-        """Stage 1 of the best effort: a minimising |A a - D| over the box (or None)."""
-        H = A.T @ A
-        self._ls.update(Px=H[self._tri], q=-(A.T @ D))
-        res = self._ls.solve(raise_error=False)
-        if res.info.status_val not in _OK or res.x is None or not np.all(np.isfinite(res.x)):
+        """Stage 1 of the best effort: a minimising |A a - D| over the box (DAQP, proximal)."""
+        x, _, flag, _ = self._daqp.solve(A.T @ A, -(A.T @ D), self._no_rows, self._ones, self._zeros, self._box_sense,
+                                         eps_prox=-1e-6)
+        if flag != 1 or not np.all(np.isfinite(x)):
             return None
-        return np.clip(res.x, 0.0, 1.0)
+        return np.clip(x, 0.0, 1.0)
+
+    def _least_stress(self, A, D, delta):
+        """Stage 2: least sum a^2 with |A a - D| <= delta per component, within the box (DAQP)."""
+        bu = np.r_[self._ones, D + delta]
+        bl = np.r_[self._zeros, D - delta]
+        x, _, flag, _ = self._daqp.solve(self._eye, self._zeros, A, bu, bl, self._range_sense)
+        if flag != 1 or not np.all(np.isfinite(x)):
+            return None
+        return np.clip(x, 0.0, 1.0)
 
     # -- public ------------------------------------------------------------------------------
     def solve(self, A, D) -> LoadSharingResult:
@@ -220,8 +235,10 @@ class LoadSharingSolver:
 
         Order of attempts: the closed form; the exact optimum on the active set of the previous
         bounded solve, then on the one the closed form suggests (each accepted only if it
-        passes the KKT test, so the result is the unique optimum either way); OSQP; the best
-        effort. ``A`` may be an array or three lists (rows).
+        passes the KKT test, so the result is the unique optimum either way); the feasibility
+        stage (least residual over the box, DAQP); OSQP on the bounded QP when feasible; the
+        best effort otherwise. ``A`` may be an array or three lists (rows). ``qp_solves``
+        counts the QP solver calls (OSQP or DAQP) used for this sample.
         """
         Ar = A.tolist() if isinstance(A, np.ndarray) else A
         Dl = [float(x) for x in D]
@@ -241,27 +258,32 @@ class LoadSharingSolver:
                     return LoadSharingResult(np.array(x), SolveStatus.BOUNDED, r, 0)
         A = np.array(Ar)
         D = np.array(Dl)
+        # Feasibility: the least residual over the box (zero when D can be balanced).
+        p = self._project(A, D)
         solves = 1
-        x = self._solve_balanced(A, D)
-        if x is not None:
-            refined = self._refine(A, D, x)
-            x = refined if refined is not None else x
-            r = _resid(Ar, x.tolist(), Dl)
-            if r <= tol:
-                return LoadSharingResult(x, SolveStatus.BOUNDED, r, solves)
-        # Best effort: least residual first, then least stress at the reachable moment D*.
+        if p is None:
+            return LoadSharingResult(np.zeros(self.n), SolveStatus.FAILED, math.sqrt(sum(d * d for d in Dl)), solves)
+        D_star = A @ p
+        feasible = _resid(Ar, p.tolist(), Dl) <= tol
+        if feasible:
+            solves += 1
+            x = self._solve_balanced(A, D)
+            if x is not None:
+                refined = self._refine(A, D, x)
+                x = refined if refined is not None else x
+                r = _resid(Ar, x.tolist(), Dl)
+                if r <= tol:
+                    return LoadSharingResult(x, SolveStatus.BOUNDED, r, solves)
+        # Best effort: least stress among the forces reaching D* (lexicographic, unique).
         self._active = None
         solves += 1
-        p = self._project(A, D)
-        if p is None:
-            return LoadSharingResult(np.zeros(self.n), SolveStatus.FAILED, float(np.linalg.norm(D)), solves)
-        D_star = A @ p
-        solves += 1
-        delta = 1e-9 * (1.0 + np.abs(D_star))
-        x = self._solve_balanced(A, D_star, delta)
-        if x is None or np.linalg.norm(A @ x - D_star) > np.linalg.norm(A @ p - D_star) + 1e-6:
+        x = self._least_stress(A, D_star, 1e-9 * (1.0 + np.abs(D_star)))
+        if x is None:
             x = p
-        return LoadSharingResult(x, SolveStatus.BEST_EFFORT, _resid(Ar, x.tolist(), Dl), solves)
+        r = _resid(Ar, x.tolist(), Dl)
+        if feasible and r <= tol:  # OSQP did not reach the balance: the exact least-stress solution did
+            return LoadSharingResult(x, SolveStatus.BOUNDED, r, solves)
+        return LoadSharingResult(x, SolveStatus.BEST_EFFORT, r, solves)
 
 
 def _gram(Ar, idx):
