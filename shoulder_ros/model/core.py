@@ -115,10 +115,20 @@ class Result:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
 
+#: Magnitudes beyond which inputs are refused: far outside any human motion, and the limit that
+#: keeps every intermediate value finite. Within them every output is finite.
+INPUT_LIMITS = {"qdot": 1e4, "qddot": 1e7, "omega": 3e4, "alpha": 1e9, "hand_load_kg": 1e4,
+                "external_force": 1e7, "external_moment": 1e6, "external_point": 10.0}
+
+
 def _as_array(x, name, shape_tail=(3,)):
     a = np.asarray(x, dtype=float)
     if a.shape[a.ndim - len(shape_tail):] != shape_tail:
         raise ValueError(f"{name} must have shape (..., {', '.join(map(str, shape_tail))}), got {a.shape}")
+    limit = INPUT_LIMITS.get(name)
+    if limit is not None and np.all(np.isfinite(a)) and np.abs(a).max(initial=0.0) > limit:
+        raise ValueError(f"{name} must lie within +/-{limit:g} (the model's input range), got "
+                         f"{np.abs(a).max():.6g}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite, got {a.tolist() if a.size <= 12 else 'non-finite values'}")
     return a
@@ -257,8 +267,8 @@ class ShoulderModel:
     def _loads(self, n, hand_load_kg, external_force, external_moment, external_point):
         hl = self.settings.hand_load_kg if hand_load_kg is None else hand_load_kg
         hl = np.broadcast_to(np.asarray(hl, dtype=float), (n,)) if n is not None else np.asarray(hl, dtype=float)
-        if not np.all(np.isfinite(hl)) or np.any(hl < 0):
-            raise ValueError(f"hand_load_kg must be finite and >= 0, got {hl.tolist() if hl.size < 8 else '...'}")
+        if not np.all(np.isfinite(hl)) or np.any(hl < 0) or np.any(hl > INPUT_LIMITS["hand_load_kg"]):
+            raise ValueError(f"hand_load_kg must be finite, >= 0 and <= {INPUT_LIMITS['hand_load_kg']:g}, got {hl.tolist() if hl.size < 8 else '...'}")
         F = None if external_force is None else _as_array(external_force, "external_force")
         M = None if external_moment is None else _as_array(external_moment, "external_moment")
         p = self.default_external_point if external_point is None else _as_array(external_point, "external_point")
@@ -288,6 +298,8 @@ class ShoulderModel:
                     external_point=None) -> Result:
         """One sample (or a batch, leading axis) from a kinematic state."""
         t0 = time.perf_counter()
+        _as_array(state.omega, "omega")
+        _as_array(state.alpha, "alpha")
         batch = np.ndim(state.omega) == 2
         n = state.omega.shape[0] if batch else None
         hl, F, M, p = self._loads(n, hand_load_kg, external_force, external_moment, external_point)

@@ -72,6 +72,10 @@ class RotationDifferentiator:
         self.samples = 0  # since the last (re)start
         self.restarts = 0
 
+    def restart(self):
+        """Forget the estimates (the next sample starts afresh); counters are kept."""
+        self._t = None
+
     @property
     def settled(self) -> bool:
         """True once the estimates have had about three time constants since the last start."""

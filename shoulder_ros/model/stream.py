@@ -28,6 +28,11 @@ from .vec3 import mv, yxy_matrix_rows
 __all__ = ["StabilityStream", "StreamOutput", "Rejection", "StreamStats", "DEFAULT_JOINT_NAMES",
            "REJECT_REASONS", "AUX_REJECT_REASONS"]
 
+#: Estimated angular velocity [rad/s] and acceleration [rad/s^2] beyond which a sample is a glitch
+#: (the fastest human arm motions, pitching, reach about 120 rad/s).
+MAX_OMEGA = 150.0
+MAX_ALPHA = 1e5
+
 #: Joint names of the humerothoracic angles (ISB YXY: plane of elevation, elevation, axial rotation).
 DEFAULT_JOINT_NAMES = ("humerothoracic_plane_of_elevation", "humerothoracic_elevation",
                        "humerothoracic_axial_rotation")
@@ -40,6 +45,7 @@ REJECT_REASONS = (
     "non_finite",  # NaN or inf in a used position or velocity
     "duplicate_stamp",  # same stamp as the previous processed sample
     "out_of_order",  # stamp before the previous processed sample
+    "rate_out_of_range",  # estimated rates beyond any human motion (a glitch): the estimator restarts
     "solver_error",  # the model raised (should not happen; counted, never crashes the stream)
     "non_finite_output",  # a result value was not finite (should not happen; never published)
 )
@@ -318,6 +324,10 @@ class StabilityStream:
             restarts = self._dif.restarts
             w, a = self._dif.update_rows(t, R, w_meas)
             st.restarts += self._dif.restarts - restarts
+            if max(abs(w[0]), abs(w[1]), abs(w[2])) > MAX_OMEGA or max(abs(a[0]), abs(a[1]), abs(a[2])) > MAX_ALPHA:
+                self._dif.restart()
+                self._last_ns = stamp_ns
+                return self._reject("rate_out_of_range", f"angular velocity {w}, acceleration {a}")
             hand, lapsed = self._hand.at(stamp_ns, self.aux_timeout_ns)
             st.hand_load_lapsed += int(lapsed)
             if hand is None:  # nothing received yet: the configured load; timed out: zero
