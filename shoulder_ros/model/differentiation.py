@@ -13,7 +13,7 @@ angular acceleration with gains recomputed for each time step, so irregular stam
 
 Delay: the tracker follows motion whose angular velocity varies linearly in time (constant
 angular acceleration) without any lag; for other motion the estimate lags or leads by an
-amount set by ``cutoff_hz`` (measured and tabulated in ``docs/differentiation.md``). The
+amount set by ``cutoff_hz`` (measured and tabulated in ``docs/model.md``). The
 pose used by the model is the measured one (no delay); only the rates are filtered. After a
 (re)start the estimates settle within about 3 / (2 pi f_c) seconds (48 ms at 10 Hz).
 
