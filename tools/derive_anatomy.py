@@ -822,97 +822,17 @@ def report_markdown(report: dict, anatomy: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def _sphere_path_length(o: np.ndarray, i: np.ndarray, c: np.ndarray, r: float) -> float:
-    """Length of the shortest path from o to i around a sphere (centre c, radius r).
-
-    Straight when the segment misses the sphere, otherwise tangent lines plus a great-circle
-    arc in the plane through o, i and c. An end inside the sphere is first projected radially
-    onto its surface. Used only for the moment-arm comparison in the report.
-    """
-    a, b = o - c, i - c
-    da, db = float(np.linalg.norm(a)), float(np.linalg.norm(b))
-    if da < r:
-        a, da = a * (r / da), r
-    if db < r:
-        b, db = b * (r / db), r
-    d = a - b
-    t = -float(b @ d) / float(d @ d)
-    if not (0.0 < t < 1.0 and np.linalg.norm(b + t * d) < r):
-        return float(np.linalg.norm(a - b))
-    angle = math.acos(max(-1.0, min(1.0, float(a @ b) / (da * db))))
-    arc = angle - math.acos(min(1.0, r / da)) - math.acos(min(1.0, r / db))
-    if arc <= 0.0:
-        return float(np.linalg.norm(a - b))
-    return math.sqrt(da * da - r * r) + math.sqrt(db * db - r * r) + r * arc
-
-
-def moment_arm_comparison(osim_path: str, elevations_deg=(15.0, 45.0, 90.0, 120.0),
-                          plane_deg: float = 0.0, coordinate: str = "shoulder_elv") -> list:
-    """OpenSim moment arms of the reference lines against the effective straight lines.
-
-    At the model's default coordinates with the glenohumeral coordinates replaced by
-    plane_elv = ``plane_deg``, shoulder_elv = each elevation and axial_rot = 0, returns rows
-    (line, elevation, OpenSim moment arm, estimate) in metres. The estimate is -dL/dq of the
-    path from the effective origin to the effective insertion around the 'hhead' sphere only.
-    """
-    osim = import_opensim()
-    data = parse_osim(osim_path)
-    model = osim.Model(osim_path)
-    state = model.initSystem()
-    coords = model.getCoordinateSet()
-    for k in range(coords.getSize()):
-        c = coords.get(k)
-        c.setValue(state, c.getDefaultValue(), False)
-    scapula, humerus = (model.getBodySet().get(n) for n in ("scapula", "humerus"))
-    head = data["wraps"][HEAD_WRAP]
-    muscles = model.getMuscles()
-
-    def set_pose(q: dict):
-        for n, v in q.items():
-            coords.get(n).setValue(state, v, False)
-        model.realizePosition(state)
-        x = humerus.findTransformBetween(state, scapula)
-        return _mat(x.R()), _v3(x.p())
-
-    rows = []
-    h = 1e-6
-    for elv in elevations_deg:
-        base = {"plane_elv": math.radians(plane_deg), "shoulder_elv": math.radians(elv),
-                "axial_rot": 0.0}
-        for _, _, lines, _, _ in MUSCLES:
-            for name in lines:
-                o, i = effective_points(data["muscles"][name], name)
-                if o["body"] != "scapula":
-                    continue
-                lengths = []
-                for sign in (1.0, -1.0):
-                    q = dict(base)
-                    q[coordinate] += sign * h
-                    R, p = set_pose(q)
-                    lengths.append(_sphere_path_length(o["location"], R @ i["location"] + p,
-                                                       R @ head["translation"] + p,
-                                                       head["radius"]))
-                set_pose(base)
-                ma_osim = muscles.get(name).computeMomentArm(state, coords.get(coordinate))
-                rows.append((name, elv, ma_osim, -(lengths[0] - lengths[1]) / (2.0 * h)))
-    return rows
-
-
 def moment_arm_markdown(osim_path: str) -> str:
-    out = []
-    for coordinate, plane in (("shoulder_elv", 0.0), ("shoulder_elv", 90.0),
-                              ("axial_rot", 0.0)):
-        rows = moment_arm_comparison(osim_path, plane_deg=plane, coordinate=coordinate)
-        elevations = sorted({r[1] for r in rows})
-        out.append(f"Moment arms about {coordinate} (mm, -dL/dq), plane_elv = {plane:g} deg, "
-                   f"axial_rot = 0, scapula at rest; OpenSim / effective line over 'hhead':\n")
-        out.append("| line | " + " | ".join(f"elevation {e:g} deg" for e in elevations) + " |")
-        out.append("|---|" + "---|" * len(elevations))
-        for name in dict.fromkeys(r[0] for r in rows):
-            cells = [f"{1000 * r[2]:.1f} / {1000 * r[3]:.1f}" for r in rows if r[0] == name]
-            out.append(f"| {name} | " + " | ".join(cells) + " |")
-        out.append("")
-    return "\n".join(out)
+    """Moment arms of the reference lines (OpenSim) next to their effective lines over 'hhead'.
+
+    The comparison is implemented once, in ``shoulder_ros.validation.moment_arms`` (which also
+    compares the six elements for docs/validation.md); this prints its per-line tables.
+    """
+    if REPO_ROOT not in sys.path:  # run from a source checkout without installing shoulder_ros
+        sys.path.insert(0, REPO_ROOT)
+    from shoulder_ros.validation.moment_arms import moment_arm_markdown as tables  # noqa: PLC0415
+
+    return tables(osim_path)
 
 
 # ---------------------------------------------------------------------------------------------

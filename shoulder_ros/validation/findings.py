@@ -1,0 +1,242 @@
+"""The paper's qualitative findings as measured quantities with stated thresholds.
+
+Each function measures one finding on a run of the paper's motions (:mod:`.runs`) and returns a
+:class:`Finding`: what the paper says, the quantity measured, its value, the threshold (mm or
+deg) and whether the finding holds. ``test/test_paper_findings.py`` asserts them (a finding the
+default anatomy does not reproduce is a strict expected failure there, with the measured value
+in its reason) and ``docs/validation.md`` tabulates them. The thresholds are fixed from the
+glenoid's size and from what "moves" can mean above numerical noise, never from the model's
+output.
+
+Thresholds:
+
+* "central": within :data:`CENTRAL_RADIUS_MM` = 10 mm of the glenoid centre, about two thirds
+  of the half-width of the lower glenoid (29 +/- 3.2 mm wide, Iannotti et al. 1992), so well
+  inside the bony face;
+* "moves": a change of at least :data:`SHIFT_MM` = 1 mm of the locus over the stated part of
+  the range, or :data:`MARGIN_CHANGE_DEG` = 1 deg of the anterior margin;
+* "lies superoanterior": anterior and superior coordinates >= :data:`QUADRANT_MM` = 0 mm at
+  every sample of the range;
+* "recruited": a muscle carrying more than :data:`RECRUITED_N` = 1 N on at least
+  :data:`RECRUITED_FRACTION` = 50 % of the samples of the range.
+
+Ranges: elevation 15 to 150 deg unless stated (below 15 deg the arm hangs near the singular
+pose of the angle set and the required moments are small); "mid-range" is 60 to 120 deg and
+"towards the end of the range" compares 150 deg with 90 deg.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.anatomy import MUSCLE_NAMES
+from .runs import COMBINED, PURE, at_elevation, elevation_window, run_motion, validation_model
+
+__all__ = [
+    "CENTRAL_RADIUS_MM",
+    "SHIFT_MM",
+    "MARGIN_CHANGE_DEG",
+    "QUADRANT_MM",
+    "RECRUITED_N",
+    "RECRUITED_FRACTION",
+    "RANGE_DEG",
+    "MID_RANGE_DEG",
+    "Finding",
+    "pure_locus_central",
+    "pure_locus_moves_superiorly",
+    "combined_locus_moves_anteriorly",
+    "combined_margin_shrinks",
+    "deltoid_superoanterior",
+    "cuff_central_mid_range",
+    "all_muscles_recruited",
+    "evaluate",
+    "paper_runs",
+    "scapular_plane_deg",
+    "findings_markdown",
+]
+
+CENTRAL_RADIUS_MM = 10.0
+SHIFT_MM = 1.0
+MARGIN_CHANGE_DEG = 1.0
+QUADRANT_MM = 0.0
+RECRUITED_N = 1.0
+RECRUITED_FRACTION = 0.5
+RANGE_DEG = (15.0, 150.0)
+MID_RANGE_DEG = (60.0, 120.0)
+END_FROM_DEG, END_DEG = 90.0, 150.0
+
+
+@dataclass(frozen=True)
+class Finding:
+    key: str
+    paper: str  # the finding, as the paper states it
+    measure: str  # what is measured, with the threshold
+    value: str  # the measured value(s), formatted
+    holds: bool
+    numbers: dict  # the measured values (mm, deg, fractions) for tests
+
+    def __bool__(self):  # pragma: no cover - use .holds explicitly
+        raise TypeError("use Finding.holds")
+
+
+def _locus_mm(run, kind="contact"):
+    r = run.result
+    valid = np.asarray(getattr(r, f"{kind}_locus_valid"), dtype=bool)
+    xy = np.asarray(getattr(r, f"{kind}_locus"), dtype=float) * 1e3
+    return valid, xy
+
+
+def pure_locus_central(pure) -> Finding:
+    """Pure abduction: the contact-force locus stays within CENTRAL_RADIUS_MM of the centre."""
+    valid, xy = _locus_mm(pure)
+    w = elevation_window(pure, *RANGE_DEG)
+    dist = np.where(valid, np.hypot(xy[:, 0], xy[:, 1]), np.inf)[w]
+    k = int(np.argmax(dist))
+    worst = float(dist[k])
+    el = float(pure.elevation_deg[w][k])
+    missing = int((~valid[w]).sum())
+    return Finding(
+        key="pure_locus_central", paper="Fig. 5: during pure abduction the contact-force locus stays central",
+        measure=(f"largest distance of the locus from the glenoid centre, elevation {RANGE_DEG[0]:g}-{RANGE_DEG[1]:g} deg: "
+                 f"<= {CENTRAL_RADIUS_MM:g} mm (every sample with a locus)"),
+        value=(f"{worst:.1f} mm at {el:.0f} deg" if math.isfinite(worst) else f"{missing} samples without a locus"),
+        holds=bool(math.isfinite(worst) and worst <= CENTRAL_RADIUS_MM),
+        numbers={"max_distance_mm": worst, "at_elevation_deg": el, "samples_without_locus": missing})
+
+
+def pure_locus_moves_superiorly(pure) -> Finding:
+    """Pure abduction: the locus's superior coordinate rises by SHIFT_MM from 30 to 150 deg."""
+    valid, xy = _locus_mm(pure)
+    y30, y150 = (float(at_elevation(pure, xy[:, 1], e)) for e in (30.0, END_DEG))
+    shift = y150 - y30
+    return Finding(
+        key="pure_locus_superior", paper="Fig. 5: during pure abduction the locus moves (slightly) superiorly",
+        measure=f"superior coordinate of the locus at {END_DEG:g} deg minus at 30 deg: >= +{SHIFT_MM:g} mm",
+        value=f"{shift:+.1f} mm ({y30:.1f} -> {y150:.1f} mm)", holds=bool(shift >= SHIFT_MM),
+        numbers={"shift_mm": shift, "superior_30_mm": y30, "superior_150_mm": y150})
+
+
+def combined_locus_moves_anteriorly(combined) -> Finding:
+    """Combined motion: the locus moves anteriorly by SHIFT_MM from 90 to 150 deg."""
+    valid, xy = _locus_mm(combined)
+    x0, x1 = (float(at_elevation(combined, xy[:, 0], e)) for e in (END_FROM_DEG, END_DEG))
+    shift = x1 - x0
+    return Finding(
+        key="combined_locus_anterior",
+        paper="Fig. 6: with external rotation the locus moves anteriorly towards the end of the range",
+        measure=f"anterior coordinate of the locus at {END_DEG:g} deg minus at {END_FROM_DEG:g} deg: >= +{SHIFT_MM:g} mm",
+        value=f"{shift:+.1f} mm ({x0:.1f} -> {x1:.1f} mm)", holds=bool(shift >= SHIFT_MM),
+        numbers={"shift_mm": shift, "anterior_90_mm": x0, "anterior_150_mm": x1})
+
+
+def combined_margin_shrinks(combined) -> Finding:
+    """Combined motion: the anterior stability margin falls by MARGIN_CHANGE_DEG from 90 to 150 deg."""
+    margin = np.degrees(np.asarray(combined.result.anterior_margin, dtype=float))
+    m0, m1 = (float(at_elevation(combined, margin, e)) for e in (END_FROM_DEG, END_DEG))
+    change = m1 - m0
+    return Finding(
+        key="combined_margin_shrinks",
+        paper="Fig. 6: with external rotation the anterior stability margin shrinks towards the end of the range",
+        measure=(f"anterior margin (balance stability angle minus the contact force's anterior angle) at {END_DEG:g} deg "
+                 f"minus at {END_FROM_DEG:g} deg: <= -{MARGIN_CHANGE_DEG:g} deg"),
+        value=f"{change:+.1f} deg ({m0:.1f} -> {m1:.1f} deg)", holds=bool(change <= -MARGIN_CHANGE_DEG),
+        numbers={"change_deg": change, "margin_90_deg": m0, "margin_150_deg": m1})
+
+
+def deltoid_superoanterior(combined) -> Finding:
+    """Combined motion: the deltoid resultant's locus is anterior and superior throughout."""
+    valid, xy = _locus_mm(combined, "deltoid")
+    w = elevation_window(combined, *RANGE_DEG)
+    ok = valid[w]
+    ant = float(np.min(np.where(ok, xy[w, 0], -np.inf)))
+    sup = float(np.min(np.where(ok, xy[w, 1], -np.inf)))
+    el = combined.elevation_deg[w]
+    bad = ok & ((xy[w, 0] < QUADRANT_MM) | (xy[w, 1] < QUADRANT_MM))
+    first_bad = float(el[np.flatnonzero(bad)[0]]) if bad.any() else None
+    inside = ok & ~bad
+    span = (float(el[inside].min()), float(el[inside].max())) if inside.any() else None
+    holds = bool(ok.all() and not bad.any())
+    return Finding(
+        key="deltoid_superoanterior", paper="Fig. 8: the deltoid resultant lies superoanterior throughout",
+        measure=(f"smallest anterior and superior coordinates of the deltoid locus, elevation "
+                 f"{RANGE_DEG[0]:g}-{RANGE_DEG[1]:g} deg: both >= {QUADRANT_MM:g} mm"),
+        value=(f"anterior >= {ant:.1f} mm, superior >= {sup:.1f} mm"
+               + (f"; superoanterior from {span[0]:.0f} to {span[1]:.0f} deg only" if span and not holds else "")),
+        holds=holds, numbers={"min_anterior_mm": ant, "min_superior_mm": sup, "first_outside_deg": first_bad,
+                              "inside_span_deg": span, "samples_without_locus": int((~ok).sum())})
+
+
+def cuff_central_mid_range(combined) -> Finding:
+    """Combined motion: the rotator-cuff resultant's locus is within CENTRAL_RADIUS_MM in mid-range."""
+    valid, xy = _locus_mm(combined, "rotator_cuff")
+    w = elevation_window(combined, *MID_RANGE_DEG)
+    dist = np.where(valid, np.hypot(xy[:, 0], xy[:, 1]), np.inf)[w]
+    k = int(np.argmax(dist))
+    worst = float(dist[k])
+    el = float(combined.elevation_deg[w][k])
+    return Finding(
+        key="cuff_central", paper="Fig. 7: the rotator-cuff resultant is well centred in mid-range",
+        measure=(f"largest distance of the rotator-cuff locus from the glenoid centre, elevation "
+                 f"{MID_RANGE_DEG[0]:g}-{MID_RANGE_DEG[1]:g} deg: <= {CENTRAL_RADIUS_MM:g} mm"),
+        value=f"{worst:.1f} mm at {el:.0f} deg" if math.isfinite(worst) else "samples without a locus",
+        holds=bool(math.isfinite(worst) and worst <= CENTRAL_RADIUS_MM),
+        numbers={"max_distance_mm": worst, "at_elevation_deg": el})
+
+
+def all_muscles_recruited(pure) -> Finding:
+    """Pure abduction: every muscle carries more than RECRUITED_N on RECRUITED_FRACTION of the range."""
+    w = elevation_window(pure, *RANGE_DEG)
+    f = np.asarray(pure.result.muscle_forces, dtype=float)[w]
+    frac = {m: float(np.mean(f[:, j] > RECRUITED_N)) for j, m in enumerate(MUSCLE_NAMES)}
+    low = [m for m, v in frac.items() if v < RECRUITED_FRACTION]
+    return Finding(
+        key="all_recruited", paper="Fig. 4: all six muscles are recruited during abduction",
+        measure=(f"share of the samples, elevation {RANGE_DEG[0]:g}-{RANGE_DEG[1]:g} deg, on which each muscle "
+                 f"carries more than {RECRUITED_N:g} N: >= {100 * RECRUITED_FRACTION:.0f} % for every muscle"),
+        value=", ".join(f"{m} {100 * v:.0f} %" for m, v in frac.items()), holds=not low,
+        numbers={"fractions": frac, "not_recruited": low})
+
+
+def evaluate(pure, combined) -> list:
+    """All findings, in the order of the paper's figures."""
+    return [all_muscles_recruited(pure), pure_locus_central(pure), pure_locus_moves_superiorly(pure),
+            combined_locus_moves_anteriorly(combined), combined_margin_shrinks(combined),
+            cuff_central_mid_range(combined), deltoid_superoanterior(combined)]
+
+
+def paper_runs(model=None, **motion_options):
+    """(pure, combined): the paper's two motions, unloaded, through ``model`` (default anatomy)."""
+    model = validation_model() if model is None else model
+    return run_motion(model, PURE, **motion_options), run_motion(model, COMBINED, **motion_options)
+
+
+def scapular_plane_deg(anatomy) -> float:
+    """Plane of elevation [deg] of the rest scapula's plane: the protraction angle about thorax Y.
+
+    Elevation in this plane keeps the arm in the plane of the scapula (the glenoid's normal
+    direction at 90 deg of elevation); the paper's abduction in the coronal plane (0 deg) is,
+    with a protracted scapula, a horizontal extension relative to the glenoid.
+    """
+    R = np.asarray(anatomy.R_thorax_scapula_rest, dtype=float)
+    # first angle of the ISB YXZ sequence R = Ry(a) Rx(b) Rz(c): the scapula Z axis's heading
+    return math.degrees(math.atan2(R[0, 2], R[2, 2]))
+
+
+def findings_markdown(results: list, diagnostic: list | None = None, diagnostic_label: str = "") -> str:
+    """Table of findings; ``diagnostic``: the same findings on another run, shown beside them."""
+    head = "| paper | measured (threshold) | default anatomy | holds |"
+    sep = "|---|---|---|---|"
+    if diagnostic:
+        head += f" {diagnostic_label} |"
+        sep += "---|"
+    out = [head, sep]
+    for k, f in enumerate(results):
+        row = f"| {f.paper} | {f.measure} | {f.value} | {'yes' if f.holds else '**no**'} |"
+        if diagnostic:
+            d = diagnostic[k]
+            row += f" {d.value} ({'holds' if d.holds else 'does not hold'}) |"
+        out.append(row)
+    return "\n".join(out) + "\n"

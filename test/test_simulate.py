@@ -1,0 +1,306 @@
+"""``shoulder-stability simulate`` end to end: the installed console script in a subprocess.
+
+Motions are kept short (a few seconds at a low rate) so the whole file runs in seconds; the
+full-length runs are in test_validation.py and test_paper_findings.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ros_support import child_env
+
+SCRIPT = Path(sys.executable).parent / "shoulder-stability"
+SHORT = ["--duration", "3", "--rate-hz", "25"]  # 76 samples
+
+
+def run_cli(*args, cwd=None, check=False):
+    result = subprocess.run([str(SCRIPT), "simulate", *map(str, args)], cwd=cwd, env=child_env(),
+                            capture_output=True, text=True, timeout=300)
+    if check:
+        assert result.returncode == 0, result.stdout + result.stderr
+    return result
+
+
+def read_table(path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], rows[1:]
+    cols = {}
+    for j, name in enumerate(header):
+        vals = [r[j] for r in data]
+        try:
+            cols[name] = np.array([float(v) for v in vals])
+        except ValueError:
+            cols[name] = np.array(vals)
+    return header, cols
+
+
+def simulate_parser():
+    from shoulder_ros.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices["simulate"]
+
+
+# -- help --------------------------------------------------------------------------------------
+def test_help_explains_every_option():
+    result = run_cli("--help", check=True)
+    text = result.stdout
+    p = simulate_parser()
+    options = [s for a in p._actions for s in a.option_strings if s.startswith("--")]
+    assert len(options) >= 18
+    for action in p._actions:
+        if not action.option_strings:
+            continue
+        assert action.help and len(action.help) > 10, action.option_strings
+        for s in action.option_strings:
+            assert s in text, f"{s} missing from --help"
+    # the input format, the output columns and the figure files are documented
+    for needle in ("plane_of_elevation", "axial_rotation", "time [s]", "--radians", "%BW",
+                   "fig3_contact_force.png", "fig9_balance_angles.png", "balance_angles.png", "exit status"):
+        assert needle in text, needle
+
+
+def test_simulate_is_listed_by_the_dispatcher():
+    result = subprocess.run([str(SCRIPT), "--help"], env=child_env(), capture_output=True, text=True, check=True)
+    assert "simulate" in result.stdout
+
+
+# -- runs ----------------------------------------------------------------------------------------
+def test_builtin_motion_csv_and_summary(tmp_path):
+    out = tmp_path / "abd.csv"
+    result = run_cli("--motion", "abduction", *SHORT, "--csv", out, check=True)
+    assert "contact force: peak" in result.stdout and "%BW" in result.stdout
+    assert f"wrote {out}" in result.stdout
+    header, c = read_table(out)
+    assert len(c["time_s"]) == 76
+    # every group of outputs the command promises is a column
+    for name in ("ht_elevation_deg", "gh_elevation_deg", "force_MD_N", "contact_x_N", "contact_N", "contact_pct_bw",
+                 "contact_locus_anterior_mm", "cuff_locus_superior_mm", "deltoid_locus_valid", "anterior_angle_deg",
+                 "superior_angle_deg", "anterior_margin_deg", "anterior_instability", "solver_status",
+                 "activation_SS", "si_angle_IS_deg", "cuff_moment_z_Nm", "omega_x_rad_s", "alpha_y_rad_s2",
+                 "required_moment_z_Nm", "qp_solves"):
+        assert name in header, name
+    assert len(set(header)) == len(header)
+    # the motion: 0 to 150 deg on a raised cosine over 3 s, coronal plane
+    assert c["ht_elevation_deg"][0] == pytest.approx(0.0, abs=1e-9)
+    assert c["ht_elevation_deg"][-1] == pytest.approx(150.0, abs=1e-6)
+    assert np.allclose(c["ht_plane_of_elevation_deg"][1:], 0.0, atol=1e-9)
+    assert c["time_s"][-1] == pytest.approx(3.0)
+    # consistent units and no non-finite value anywhere
+    for name, col in c.items():
+        if col.dtype.kind == "f":
+            assert np.all(np.isfinite(col)), name
+    mag = np.sqrt(c["contact_x_N"] ** 2 + c["contact_y_N"] ** 2 + c["contact_z_N"] ** 2)
+    assert np.allclose(mag, c["contact_N"], rtol=1e-6, atol=1e-6)
+    bw = 75.0 * 9.80665
+    assert np.allclose(c["contact_pct_bw"], 100.0 * c["contact_N"] / bw, rtol=1e-6)
+    assert set(c["solver_status"]) <= {"closed_form", "bounded", "best_effort", "failed"}
+
+
+def test_summary_numbers_match_the_table(tmp_path):
+    out = tmp_path / "abd.csv"
+    result = run_cli("--motion", "abduction", *SHORT, "--csv", out, check=True)
+    _, c = read_table(out)
+    k = int(np.argmax(c["contact_N"]))
+    line = next(s for s in result.stdout.splitlines() if s.startswith("contact force: peak"))
+    assert f"peak {c['contact_N'][k]:.0f} N" in line
+    assert f"at {c['ht_elevation_deg'][k]:.0f} deg" in line
+
+
+def test_combined_motion_and_options(tmp_path):
+    out = tmp_path / "comb.csv"
+    run_cli("--motion", "abduction_external_rotation", *SHORT, "--plane-deg", "30", "--max-elevation-deg", "120",
+            "--external-rotation-deg", "20", "--hand-load-kg", "2", "--body-mass-kg", "82", "--csv", out,
+            check=True)
+    _, c = read_table(out)
+    assert c["ht_axial_rotation_deg"][-1] == pytest.approx(-20.0, abs=1e-6)
+    assert c["ht_elevation_deg"][-1] == pytest.approx(120.0, abs=1e-6)
+    assert np.allclose(c["ht_plane_of_elevation_deg"][1:], 30.0, atol=1e-6)
+    assert np.allclose(c["hand_load_kg"], 2.0)
+    assert np.allclose(c["contact_pct_bw"], 100.0 * c["contact_N"] / (82.0 * 9.80665), rtol=1e-6)
+
+
+def test_hand_load_raises_the_contact_force(tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    run_cli(*SHORT, "--csv", a, "--quiet", check=True)
+    run_cli(*SHORT, "--hand-load-kg", "2", "--csv", b, "--quiet", check=True)
+    _, ca = read_table(a)
+    _, cb = read_table(b)
+    el = ca["ht_elevation_deg"]
+    mid = (el > 30) & (el < 150)
+    assert np.all(cb["contact_N"][mid] > ca["contact_N"][mid] + 50.0)
+
+
+def test_input_csv_degrees_and_radians_give_the_builtin_result(tmp_path):
+    ref = tmp_path / "ref.csv"
+    run_cli("--motion", "abduction", *SHORT, "--csv", ref, "--quiet", check=True)
+    _, c = read_table(ref)
+    from shoulder_ros.motions import builtin_motion
+
+    t, q_rad = builtin_motion("abduction", duration=3.0, rate_hz=25.0)
+    q = np.degrees(q_rad)
+    deg, rad = tmp_path / "deg.csv", tmp_path / "rad.csv"
+    with open(deg, "w") as f:
+        f.write("time_s,plane_of_elevation_deg,elevation_deg,axial_rotation_deg,comment\n")
+        for ti, qi in zip(t, q):
+            f.write(f"{float(ti)!r},{float(qi[0])!r},{float(qi[1])!r},{float(qi[2])!r},x\n")
+    with open(rad, "w") as f:
+        f.write("Time,PHI,theta,psi\n")
+        for ti, qi in zip(t, q_rad):
+            f.write(f"{float(ti)!r},{float(qi[0])!r},{float(qi[1])!r},{float(qi[2])!r}\n")
+    for src, extra in ((deg, []), (rad, ["--radians"])):
+        out = tmp_path / (src.stem + "_out.csv")
+        result = run_cli("--input", src, *extra, "--csv", out, check=True)
+        assert src.name in result.stdout
+        _, d = read_table(out)
+        for name in ("contact_N", "force_MD_N", "anterior_margin_deg", "contact_locus_superior_mm"):
+            assert np.allclose(d[name], c[name], rtol=1e-6, atol=1e-6), (src.name, name)
+
+
+def test_left_side_gives_the_same_numbers(tmp_path):
+    r, lft = tmp_path / "r.csv", tmp_path / "l.csv"
+    run_cli(*SHORT, "--side", "right", "--csv", r, "--quiet", check=True)
+    result = run_cli(*SHORT, "--side", "left", "--csv", lft, check=True)
+    assert "left side" in result.stdout
+    _, cr = read_table(r)
+    _, cl = read_table(lft)
+    for name in ("contact_N", "force_SS_N", "contact_locus_anterior_mm", "anterior_margin_deg"):
+        assert np.allclose(cl[name], cr[name], rtol=1e-7, atol=1e-7), name
+
+
+def test_zero_phase_rates_differ_only_in_the_dynamics(tmp_path):
+    a, b = tmp_path / "causal.csv", tmp_path / "zp.csv"
+    run_cli(*SHORT, "--csv", a, "--quiet", check=True)
+    result = run_cli(*SHORT, "--zero-phase", "--csv", b, check=True)
+    assert "zero-phase" in result.stdout
+    _, ca = read_table(a)
+    _, cb = read_table(b)
+    assert not np.allclose(ca["alpha_x_rad_s2"], cb["alpha_x_rad_s2"])
+    # a slow motion: the static part dominates, the two agree to a few percent
+    el = ca["ht_elevation_deg"]
+    mid = (el > 30) & (el < 140)
+    assert np.allclose(ca["contact_N"][mid], cb["contact_N"][mid], rtol=0.05)
+
+
+def test_config_file_and_anatomy_file(tmp_path):
+    from shoulder_ros.model.config import config_dir
+
+    anatomy = config_dir() / "anatomy_default.yaml"
+    a, b = tmp_path / "model.csv", tmp_path / "anat.csv"
+    run_cli(*SHORT, "--config", config_dir() / "model.yaml", "--csv", a, "--quiet", check=True)
+    run_cli(*SHORT, "--config", anatomy, "--csv", b, "--quiet", check=True)
+    _, ca = read_table(a)
+    _, cb = read_table(b)
+    assert np.allclose(ca["contact_N"], cb["contact_N"])
+
+
+def test_figures_builtin_motion_draws_the_paper_set(tmp_path):
+    figs = tmp_path / "figs" / "nested"
+    result = run_cli("--motion", "abduction_external_rotation", *SHORT, "--figures", figs, check=True)
+    from shoulder_ros.figures import PAPER_FIGURES
+
+    names = sorted(p.name for p in figs.iterdir())
+    assert names == sorted(PAPER_FIGURES)
+    for p in figs.iterdir():
+        data = p.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n"
+        assert len(data) > 20_000, p.name  # a drawn figure, not an empty canvas
+    assert "wrote 7 figures" in result.stdout
+
+
+def test_figures_input_motion(tmp_path):
+    src = tmp_path / "motion.csv"
+    t = np.linspace(0.0, 2.0, 41)
+    elev = 60.0 + 30.0 * np.sin(2 * math.pi * t / 2.0)  # up and down: curves are drawn against time
+    with open(src, "w") as f:
+        f.write("time,plane,elevation,axial\n")
+        for ti, ei in zip(t, elev):
+            f.write(f"{ti},20,{ei},-10\n")
+    figs = tmp_path / "figs"
+    run_cli("--input", src, "--figures", figs, check=True)
+    from shoulder_ros.figures import MOTION_FIGURES
+
+    assert sorted(p.name for p in figs.iterdir()) == sorted(MOTION_FIGURES)
+
+
+# -- errors ----------------------------------------------------------------------------------------
+@pytest.mark.parametrize("content, message", [
+    ("time,plane,elevation\n0,0,10\n0.1,0,11\n", "no column 'axial_rotation'"),
+    ("time,plane,elevation,axial\n0,0,10,0\n0.1,0,abc,0\n", "line 3: cannot read the numbers"),
+    ("time,plane,elevation,axial\n0,0,10,0\n0.1,0,nan,0\n", "line 3: values must be finite"),
+    ("time,plane,elevation,axial\n0,0,10,0\n0.1,0,11,0\n0.1,0,12,0\n", "line 4: time must increase strictly"),
+    ("time,plane,elevation,axial\n0,0,10,0\n", "at least two samples"),
+    ("", "at least two samples"),
+])
+def test_bad_input_file_gives_a_clear_error(tmp_path, content, message):
+    src = tmp_path / "bad.csv"
+    src.write_text(content)
+    result = run_cli("--input", src)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert str(src) in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_missing_input_file(tmp_path):
+    result = run_cli("--input", tmp_path / "nope.csv")
+    assert result.returncode == 2
+    assert "cannot read motion file" in result.stderr and "nope.csv" in result.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--duration", "-1"], "argument --duration: must be > 0"),
+    (["--rate-hz", "inf"], "argument --rate-hz: must be finite"),
+    (["--hand-load-kg", "-2"], "argument --hand-load-kg: must be >= 0"),
+    (["--hand-load-kg", "300"], "--hand-load-kg must be <= 200 kg"),
+    (["--body-mass-kg", "900"], "--body-mass-kg (body_mass_kg) must be <= 500"),
+    (["--plane-deg", "abc"], "argument --plane-deg: must be a number"),
+    (["--motion", "jumping"], "invalid choice: 'jumping'"),
+    (["--side", "middle"], "invalid choice: 'middle'"),
+    (["--radians"], "--radians applies to --input only"),
+    (["--external-rotation-deg", "20"], "--external-rotation-deg applies to --motion abduction_external_rotation"),
+    (["--duration", "1", "--rate-hz", "10", "--zero-phase"], "--zero-phase: "),
+    (["--config", "/nonexistent/model.yaml"], "--config: no such file"),
+    (["--csv", "/nonexistent/dir/out.csv"], "the directory /nonexistent/dir does not exist"),
+])
+def test_bad_options_give_clear_errors(args, message):
+    result = run_cli(*args)
+    assert result.returncode == 2, result.stdout
+    assert message in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_input_with_builtin_motion_options_is_refused(tmp_path):
+    src = tmp_path / "m.csv"
+    src.write_text("time,plane,elevation,axial\n0,0,10,0\n0.1,0,11,0\n")
+    result = run_cli("--input", src, "--plane-deg", "10", "--rate-hz", "50")
+    assert result.returncode == 2
+    assert "--plane-deg, --rate-hz" in result.stderr and "cannot be used with --input" in result.stderr
+    result = run_cli("--input", src, "--motion", "abduction")
+    assert result.returncode == 2 and "not allowed with argument" in result.stderr
+
+
+def test_figures_path_that_is_a_file(tmp_path):
+    f = tmp_path / "file.png"
+    f.write_text("x")
+    result = run_cli(*SHORT, "--figures", f)
+    assert result.returncode == 2 and "is not a directory" in result.stderr
+
+
+def test_bad_config_file_content(tmp_path):
+    cfg = tmp_path / "model.yaml"
+    cfg.write_text("schema: shoulder_ros.model/1\nanatomy: anatomy_default.yaml\nrhythm: {ratio: -2}\n")
+    result = run_cli(*SHORT, "--config", cfg)
+    assert result.returncode == 2
+    assert "rhythm_ratio" in result.stderr and "Traceback" not in result.stderr
