@@ -39,7 +39,11 @@ def columns(t, res) -> dict:
     for j, m in enumerate(MUSCLE_NAMES):
         c[f"wrapped_{m}"] = res.muscle_wrapped[:, j].astype(int)
     for j, m in enumerate(MUSCLE_NAMES):
+        c[f"activation_{m}"] = res.activations[:, j]
+    for j, m in enumerate(MUSCLE_NAMES):
         c[f"ap_angle_{m}_deg"] = deg(res.muscle_anterior_angles[:, j])
+    for j, m in enumerate(MUSCLE_NAMES):
+        c[f"si_angle_{m}_deg"] = deg(res.muscle_superior_angles[:, j])
     for i, ax in enumerate("xyz"):
         c[f"contact_{ax}_N"] = res.contact_force[:, i]
     c["contact_N"] = res.contact_force_magnitude
@@ -54,6 +58,13 @@ def columns(t, res) -> dict:
         c[f"cuff_force_{ax}_N"] = res.rotator_cuff_force[:, i]
     for i, ax in enumerate("xyz"):
         c[f"deltoid_force_{ax}_N"] = res.deltoid_force[:, i]
+    for name, v in (("cuff_moment", res.rotator_cuff_moment), ("deltoid_moment", res.deltoid_moment)):
+        for i, ax in enumerate("xyz"):
+            c[f"{name}_{ax}_Nm"] = v[:, i]
+    for name, v, unit in (("omega", res.omega, "rad_s"), ("alpha", res.alpha, "rad_s2"),
+                          ("required_moment", res.required_moment, "Nm")):
+        for i, ax in enumerate("xyz"):
+            c[f"{name}_{ax}_{unit}"] = v[:, i]
     c["anterior_angle_deg"] = deg(res.anterior_angle)
     c["superior_angle_deg"] = deg(res.superior_angle)
     c["anterior_margin_deg"] = deg(res.anterior_margin)
@@ -68,6 +79,7 @@ def columns(t, res) -> dict:
     c["solver_status"] = np.array([SolveStatus(int(s)).name.lower() for s in res.status])
     c["moment_residual_Nm"] = res.moment_residual
     c["saturated"] = res.saturated.astype(int)
+    c["qp_solves"] = res.qp_solves
     c["compute_time_us"] = res.compute_time * 1e6
     return c
 

@@ -153,28 +153,6 @@ def _motion_options(args) -> dict:
     return {k: getattr(args, k) for k in MOTION_OPTIONS if getattr(args, k) is not None}
 
 
-def _extra_columns(res) -> dict:
-    """Outputs of the core that the shared table (shoulder_ros.table) does not carry."""
-    import numpy as np  # noqa: PLC0415
-
-    from ..model.anatomy import MUSCLE_NAMES  # noqa: PLC0415
-
-    c = {}
-    for j, m in enumerate(MUSCLE_NAMES):
-        c[f"activation_{m}"] = res.activations[:, j]
-    for j, m in enumerate(MUSCLE_NAMES):
-        c[f"si_angle_{m}_deg"] = np.degrees(res.muscle_superior_angles[:, j])
-    for name, v in (("cuff_moment", res.rotator_cuff_moment), ("deltoid_moment", res.deltoid_moment)):
-        for i, ax in enumerate("xyz"):
-            c[f"{name}_{ax}_Nm"] = v[:, i]
-    for name, v, unit in (("omega", res.omega, "rad_s"), ("alpha", res.alpha, "rad_s2"),
-                          ("required_moment", res.required_moment, "Nm")):
-        for i, ax in enumerate("xyz"):
-            c[f"{name}_{ax}_{unit}"] = v[:, i]
-    c["qp_solves"] = res.qp_solves
-    return c
-
-
 def _summary(label, t, res, body_weight, model, describe) -> str:
     import numpy as np  # noqa: PLC0415
 
@@ -298,7 +276,7 @@ def _run(args) -> int:
         from ..table import write_csv  # noqa: PLC0415
 
         try:
-            n = write_csv(args.csv, t, res, _extra_columns(res))
+            n = write_csv(args.csv, t, res)
         except OSError as err:
             raise OSError(f"--csv: cannot write {args.csv}: {err.strerror or err}") from err
         say(f"wrote {args.csv} ({n} rows)")
