@@ -1,0 +1,48 @@
+# Parameters of stability_node (shoulder_ros). Use with
+#   ros2 run shoulder_ros stability_node --ros-args --params-file config/stability_node.yaml
+# The key /** applies the file to the node whatever its name and namespace (a params file only
+# reaches the nodes of the process it is given to), and works with `ros2 param load` too.
+# Units: SI, degrees where the name ends in _deg. Types matter: write doubles with a decimal
+# point (5.0, not 5). Full descriptions, ranges and topics: docs/node.md.
+/**:
+  ros__parameters:
+    # -- input and outputs (read-only) --
+    joint_names:                     # plane of elevation, elevation, axial rotation (ISB YXY, rad)
+      - humerothoracic_plane_of_elevation
+      - humerothoracic_elevation
+      - humerothoracic_axial_rotation
+    queue_depth: 2000                # best-effort joint_states history: 2 s of a 1 kHz stream
+    frame_id: glenoid                # frame of every output
+    wrench_frame_id: humerus         # the only frame accepted on interaction_wrench
+    diagnostics_period_s: 1.0
+
+    # -- model (read-only) --
+    model_config: ""                 # model file; empty: the package's config/model.yaml
+    # Model settings left out here keep the model file's values. Uncomment to override one
+    # (the values shown are those of the default model):
+    # side: right                    # right or left
+    # sex: male                      # de Leva segment tables
+    # body_mass_kg: 75.0
+    # geometry_scale: 1.0
+    # arm_length_m: 0.6368
+    # head_radius_m: 0.02454
+    # max_stress: 900000.0           # Pa
+    # rhythm_ratio: 2.0
+    # rhythm_onset_deg: 30.0
+    # gravity_direction: [0.0, -1.0, 0.0]   # thorax frame; supine patient: [-1.0, 0.0, 0.0]
+    # gravity_mps2: 9.80665
+    # cutoff_hz: 10.0                # rate estimator bandwidth (delay: docs/node.md)
+    # max_gap_s: 0.25
+    # load_sharing_mode: paper       # paper, constrained or penalty
+    # penalty_weight: 1.0
+    # region_sides: 16
+    # stability_demand: true
+
+    # -- changeable at run time (ros2 param set) --
+    # threshold_deg: 0.0             # anterior margin below which the state is unstable
+    # hysteresis_deg: 2.0            # margin above the threshold needed to return to stable
+    # hand_load_kg: 0.0              # until a hand_load message arrives
+    # wrench_point: [0.0, -0.618698, 0.0]   # humerus frame [m]; default: centre of mass of the hand
+    load_timeout_s: 0.5              # hand_load / interaction_wrench older than this lapse to zero
+    marker_rate_hz: 30.0             # 0: no markers
+    stale_timeout_s: 1.0             # diagnostics STALE after this long without input

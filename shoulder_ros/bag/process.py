@@ -1,0 +1,681 @@
+"""``bag process``: run recorded JointState samples through the live node's pipeline into a new bag.
+
+Every message of the input bag is read in log-time order (the order a node listening to a
+replay would receive them). JointState samples of the joint topic go to
+:meth:`StabilityStream.process <shoulder_ros.model.stream.StabilityStream.process>` with their
+``header.stamp`` (a zero stamp falls back to the log time, as the node falls back to the receive
+time); hand loads (``std_msgs/Float64``) go to ``add_hand_load`` at their log time and interaction
+wrenches (``geometry_msgs/WrenchStamped``) to ``add_wrench`` at their header stamp, exactly as the
+node feeds them. So the outputs are those the node would have published for the same messages.
+
+The output bag holds every input message unchanged (same topic, type, definition, QoS and log
+time; an input topic that has an output's name, e.g. the ``/stability`` of a session recorded
+with the node running, is kept under ``/recorded/...``), plus, at the log time of the sample
+that produced them: every per-sample topic of :func:`shoulder_ros.outputs.sample_messages`, the
+markers (rate limited on the sample stamps, 30 Hz by default) and ``/diagnostics`` once per
+second of bag time (and once more after the last message, with the final counts).
+
+Nothing is lost silently: every message of the joint topic is processed or counted as rejected
+with its reason (those of :data:`~shoulder_ros.model.stream.REJECT_REASONS`, plus ``undecodable``
+for bytes that are not a JointState), and likewise for the auxiliary topics. The output bag and
+CSV are written to a temporary folder next to the output and moved into place only when
+complete (:class:`~shoulder_ros.bag.writer.AtomicOutput`).
+
+No physics here: this module only converts bag messages to the stream's plain arguments and
+the stream's outputs to bag messages.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import BagError, OutputError
+from .reader import connections_of, find_bags, is_bag, open_bag, read_messages
+from .writer import STORAGES, VERSIONS, AtomicOutput, BagWriter, describe_os_error, reliable_qos
+
+__all__ = ["ProcessOptions", "ProcessSummary", "Job", "process_bag", "plan_jobs", "process_jobs",
+           "JOINT_STATE_TYPE", "HAND_LOAD_TYPE", "WRENCH_TYPE", "RECORDED_PREFIX", "BAG_REJECT_REASONS"]
+
+JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
+HAND_LOAD_TYPE = "std_msgs/msg/Float64"
+WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
+#: prefix of input topics that carry the name of an output topic
+RECORDED_PREFIX = "/recorded"
+#: rejection reasons added by the bag reader to those of the stream
+BAG_REJECT_REASONS = ("undecodable", "output_error")
+
+_TOPIC_RE = re.compile(r"^/?[A-Za-z_~{][A-Za-z0-9_/{}~]*$")
+
+
+def _topic(name: str, label: str) -> str:
+    if not isinstance(name, str) or not name or not _TOPIC_RE.match(name) or "//" in name or name.endswith("/"):
+        raise ValueError(f"{label} must be a ROS topic name such as /joint_states, got {name!r}")
+    return name if name.startswith("/") else "/" + name
+
+
+def _namespace(ns: str) -> str:
+    if ns in ("", "/"):
+        return ""
+    return _topic(ns, "namespace").rstrip("/")
+
+
+@dataclass(frozen=True)
+class ProcessOptions:
+    """Settings of ``bag process`` (validated by :meth:`validated`; every error names the option).
+
+    ``parameters`` are values of the live node's parameters (names of
+    :data:`shoulder_ros.node.params.PARAMS`, e.g. read from its parameters file with
+    :func:`~shoulder_ros.node.params.node_parameters_from_file`): ``model_config`` and the model
+    settings (``body_mass_kg``, ``threshold_deg``, ...), ``joint_names``, ``load_timeout_s``,
+    ``wrench_frame_id``, ``wrench_point``, ``frame_id``, ``marker_rate_hz`` (0: no markers),
+    ``diagnostics_period_s`` and ``stale_timeout_s``. Absent ones take the node's defaults, so
+    the model and the stream are built exactly as the node builds them.
+
+    Topics are absolute names in the bag. ``namespace`` prefixes the output topics (the node's
+    namespace, if it ran in one).
+    """
+
+    joint_topic: str = "/joint_states"
+    hand_load_topic: str = "/hand_load"
+    wrench_topic: str = "/interaction_wrench"
+    parameters: dict = field(default_factory=dict)
+    namespace: str = ""
+    node_name: str = "stability_node"  # names the diagnostics status, as the node does
+    storage: str = "mcap"
+    version: int = 8
+    overwrite: bool = False
+    copy_inputs: bool = True
+
+    def validated(self) -> "ProcessOptions":
+        from ..model.validation import ConfigError
+        from ..node.params import PARAMS_BY_NAME, check_value
+
+        out = {}
+        out["joint_topic"] = _topic(self.joint_topic, "joint topic (--topic)")
+        out["hand_load_topic"] = _topic(self.hand_load_topic, "hand-load topic (--hand-load-topic)")
+        out["wrench_topic"] = _topic(self.wrench_topic, "wrench topic (--wrench-topic)")
+        if len({out["joint_topic"], out["hand_load_topic"], out["wrench_topic"]}) != 3:
+            raise ValueError("the joint, hand-load and wrench topics must be three different topics, got "
+                             f"{out['joint_topic']}, {out['hand_load_topic']}, {out['wrench_topic']}")
+        out["namespace"] = _namespace(self.namespace)
+        if not isinstance(self.parameters, dict):
+            raise ValueError(f"parameters must be a dict of node parameter name to value, got {self.parameters!r}")
+        params = dict(self.parameters)
+        params.pop("use_sim_time", None)
+        unknown = sorted(set(params) - set(PARAMS_BY_NAME))
+        if unknown:
+            raise ConfigError(f"unknown stability_node parameter(s) {', '.join(unknown)}; "
+                              f"known: {', '.join(PARAMS_BY_NAME)}")
+        for name, value in params.items():
+            spec = PARAMS_BY_NAME[name]
+            if spec.setting is None and name != "model_config":
+                params[name] = check_value(name, value)  # the node's own checks and messages
+        config = params.get("model_config") or None
+        if config is not None and not Path(config).is_file():
+            raise ConfigError(f"model_config (--config) {config} does not exist")
+        out["parameters"] = params
+        if not isinstance(self.node_name, str) or not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", self.node_name):
+            raise ValueError(f"node name must be a valid ROS node name, got {self.node_name!r}")
+        if self.storage not in STORAGES:
+            raise ValueError(f"storage (--storage) must be one of {', '.join(STORAGES)}, got {self.storage!r}")
+        if self.version not in VERSIONS:
+            raise ValueError(f"bag version (--bag-version) must be 8 or 9, got {self.version!r}")
+        return dataclasses.replace(self, **out)
+
+    def parameter(self, name: str):
+        """The value of a node parameter: given, else the node's default."""
+        from ..node.params import PARAMS_BY_NAME
+
+        if name in self.parameters:
+            return self.parameters[name]
+        return PARAMS_BY_NAME[name].default
+
+    def output_topic(self, relative: str) -> str:
+        """Absolute bag topic of a node output (relative names get the namespace)."""
+        if relative.startswith("/"):
+            return relative
+        return f"{self.namespace}/{relative}"
+
+    @property
+    def diagnostics_name(self) -> str:
+        """The node's diagnostics status name: ``<fully qualified node name>: glenohumeral stability``."""
+        return f"{self.namespace}/{self.node_name}: glenohumeral stability"
+
+
+@dataclass
+class StreamCounts:
+    """Messages of one input topic: read = accepted + sum(rejected)."""
+
+    topic: str
+    read: int = 0
+    accepted: int = 0
+    rejected: dict = field(default_factory=dict)
+
+    @property
+    def rejected_total(self) -> int:
+        return sum(self.rejected.values())
+
+    def line(self, accepted_word: str) -> str:
+        rej = ", ".join(f"{k} {v}" for k, v in self.rejected.items() if v)
+        return (f"{self.topic}: {self.read} read = {self.accepted} {accepted_word} + {self.rejected_total} rejected"
+                + (f" ({rej})" if rej else ""))
+
+
+@dataclass
+class ProcessSummary:
+    """What one ``bag process`` run read, processed, rejected and wrote."""
+
+    input: str
+    output: str
+    csv: str | None
+    storage: str
+    version: int
+    messages_read: int = 0
+    topics_read: dict = field(default_factory=dict)
+    joint: StreamCounts | None = None
+    hand_load: StreamCounts | None = None
+    wrench: StreamCounts | None = None
+    written: dict = field(default_factory=dict)
+    renamed: dict = field(default_factory=dict)
+    csv_rows: int = 0
+    csv_skipped: str | None = None  # the table asked for, not written (no processed sample)
+    lost_from_stamp_gaps: int = 0
+    zero_stamps: int = 0
+    estimator_restarts: int = 0
+    bounded_solves: int = 0
+    infeasible_solves: int = 0
+    failed_solves: int = 0
+    unstable_samples: int = 0
+    bag_duration_s: float = 0.0
+    elapsed_s: float = 0.0
+
+    @property
+    def processed(self) -> int:
+        return self.joint.accepted if self.joint else 0
+
+    @property
+    def rejected(self) -> int:
+        return self.joint.rejected_total if self.joint else 0
+
+    def as_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["processed"] = self.processed
+        d["rejected"] = self.rejected
+        return d
+
+    def lines(self) -> list[str]:
+        out = [f"{self.input} -> {self.output} ({self.storage}, metadata version {self.version})",
+               f"  read {self.messages_read} messages on {len(self.topics_read)} topics, "
+               f"{self.bag_duration_s:.3f} s of bag time"]
+        if self.joint is not None:
+            out.append("  " + self.joint.line("processed"))
+        for aux in (self.hand_load, self.wrench):
+            if aux is not None:
+                out.append("  " + aux.line("accepted"))
+        out.append(f"  wrote {sum(self.written.values())} messages on {len(self.written)} topics")
+        for old, new in self.renamed.items():
+            out.append(f"  input topic {old} kept as {new} (the recomputed output has its name)")
+        if self.csv:
+            out.append(f"  csv {self.csv}: {self.csv_rows} rows")
+        elif self.csv_skipped:
+            out.append(f"  csv {self.csv_skipped} not written: no sample was processed")
+        out.append(f"  {self.lost_from_stamp_gaps} samples lost before recording (stamp gaps), "
+                   f"{self.zero_stamps} zero stamps (log time used), {self.infeasible_solves} infeasible solves, "
+                   f"{self.failed_solves} failed, {self.unstable_samples} unstable samples")
+        rate = self.processed / self.elapsed_s if self.elapsed_s > 0 else 0.0
+        out.append(f"  took {self.elapsed_s:.2f} s ({rate:.0f} samples/s)")
+        return out
+
+
+def _stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+class _CsvSink:
+    """The per-sample table, written in chunks with :func:`shoulder_ros.table.write_csv`.
+
+    Each chunk is a stacked :class:`~shoulder_ros.model.core.Result`; rows are formatted one by
+    one, so the file equals one ``write_csv`` of all samples, with bounded memory.
+    """
+
+    CHUNK = 2048
+
+    def __init__(self, path: Path, final: Path | None = None):
+        self.path = Path(path)
+        self.final = final
+        self.rows = 0
+        self._pending = []
+        self._t0 = None
+
+    def add(self, out, log_ns: int):
+        if self._t0 is None:
+            self._t0 = out.stamp_ns
+        self._pending.append((out, log_ns))
+        if len(self._pending) >= self.CHUNK:
+            self.flush()
+
+    def flush(self):
+        if not self._pending:
+            return
+        try:
+            self._flush()
+        except OSError as err:
+            raise OutputError(describe_os_error(err, self.final or self.path)) from err
+
+    def _flush(self):
+        from ..model.core import Result
+        from ..table import write_csv
+
+        outs = self._pending
+        self._pending = []
+        res = Result.stack([o.result for o, _ in outs])
+        stamps = np.array([o.stamp_ns for o, _ in outs], dtype=np.int64)
+        extra = {
+            "stamp_ns": stamps,
+            "log_time_ns": np.array([ln for _, ln in outs], dtype=np.int64),
+            "stamp_from_log_time": np.array([int(o.stamp_from_receive_time) for o, _ in outs], dtype=np.int64),
+            "settling": np.array([int(o.settling) for o, _ in outs], dtype=np.int64),
+            "wrench_applied": np.array([int(o.wrench_applied) for o, _ in outs], dtype=np.int64),
+        }
+        t = (stamps - self._t0) * 1e-9
+        if self.rows == 0:
+            write_csv(self.path, t, res, extra)
+        else:
+            part = self.path.with_name(self.path.name + ".part")
+            write_csv(part, t, res, extra)
+            with open(part, encoding="utf-8", newline="") as src, open(self.path, "a", encoding="utf-8",
+                                                                        newline="") as dst:
+                src.readline()  # header, already written
+                for line in src:
+                    dst.write(line)
+            part.unlink()
+        self.rows += len(outs)
+
+
+class _Interrupted(KeyboardInterrupt):
+    """Raised inside a run when its stop callback says so (Ctrl-C of the parent, SIGTERM)."""
+
+
+def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, progress=None,
+                should_stop=None) -> ProcessSummary:
+    """Process one bag ``inp`` into the bag ``out`` (and the table ``csv``); returns the summary.
+
+    ``progress(done, total)`` is called now and then with the messages read so far;
+    ``should_stop()`` is polled per message (a true value aborts like Ctrl-C). Raises
+    :class:`~shoulder_ros.bag.errors.BagError` (missing or corrupt bag, missing topic, wrong
+    type, existing or unwritable output) or a ``ConfigError`` for a bad model setting; in every
+    failure nothing is left under ``out`` or ``csv``.
+    """
+    from ..model.stream import AUX_REJECT_REASONS, REJECT_REASONS, Rejection
+    from ..node.params import model_from_parameters, stream_from_parameters
+    from .. import outputs
+    from .codec import MessageBuildError, deserialize, serialize, typestore
+
+    opts = (options or ProcessOptions()).validated()
+    inp, out = Path(inp), Path(out)
+    csv = None if csv is None else Path(csv)
+    started = time.perf_counter()
+    if out.resolve() == inp.resolve() or inp.resolve() in out.resolve().parents:
+        raise OutputError(f"output {out} must not be the input bag {inp} or inside it")
+    if csv is not None and (csv.resolve() == out.resolve() or inp.resolve() in csv.resolve().parents):
+        raise OutputError(f"csv {csv} must not be the output bag or inside the input bag")
+    bag_out = AtomicOutput(out, overwrite=opts.overwrite)
+    bag_out.check()
+    csv_out = None if csv is None else AtomicOutput(csv, overwrite=opts.overwrite)
+    if csv_out is not None:
+        csv_out.check()
+
+    reader = open_bag(inp)
+    try:
+        joint_conns = connections_of(reader, opts.joint_topic, JOINT_STATE_TYPE, path=inp)
+        hand_conns = connections_of(reader, opts.hand_load_topic, HAND_LOAD_TYPE, required=False, path=inp)
+        wrench_conns = connections_of(reader, opts.wrench_topic, WRENCH_TYPE, required=False, path=inp)
+        # the model and stream the node builds from the same parameter values
+        model = model_from_parameters(opts.parameters)
+        stream = stream_from_parameters(opts.parameters, model)
+        frame_id = opts.parameter("frame_id")
+        marker_rate_hz = float(opts.parameter("marker_rate_hz"))
+        diag_period_s = float(opts.parameter("diagnostics_period_s"))
+        stale_timeout_s = float(opts.parameter("stale_timeout_s"))
+        store = typestore()
+        mode = model.settings.load_sharing_mode
+        total = int(reader.message_count)
+        start_ns = int(reader.start_time) if total else 0
+        end_ns = max(int(reader.end_time) - 1, start_ns) if total else 0
+        summary = ProcessSummary(input=str(inp), output=str(out), csv=None if csv is None else str(csv),
+                                 storage=opts.storage, version=opts.version,
+                                 bag_duration_s=(end_ns - start_ns) * 1e-9)
+        joint = StreamCounts(opts.joint_topic, rejected={r: 0 for r in REJECT_REASONS + BAG_REJECT_REASONS})
+        summary.joint = joint
+        aux_hand = [r for r in AUX_REJECT_REASONS if r.startswith("hand_load")] + ["undecodable"]
+        aux_wrench = [r for r in AUX_REJECT_REASONS if r.startswith("wrench")] + ["undecodable"]
+        hand = StreamCounts(opts.hand_load_topic, rejected={r: 0 for r in aux_hand}) if hand_conns else None
+        wrench = StreamCounts(opts.wrench_topic, rejected={r: 0 for r in aux_wrench}) if wrench_conns else None
+        summary.hand_load, summary.wrench = hand, wrench
+        joint_ids = {c.id for c in joint_conns}
+        hand_ids = {c.id for c in hand_conns}
+        wrench_ids = {c.id for c in wrench_conns}
+
+        sample_topics = [(rel, opts.output_topic(rel), typ) for rel, typ in outputs.TOPICS.items()]
+        markers_topic = opts.output_topic(outputs.MARKERS_TOPIC)
+        diag_topic = opts.output_topic(outputs.DIAGNOSTICS_TOPIC)
+        out_topics = {t: typ for _, t, typ in sample_topics}
+        if marker_rate_hz > 0:
+            out_topics[markers_topic] = outputs.MARKERS_TYPE
+        out_topics[diag_topic] = outputs.DIAGNOSTICS_TYPE
+        abs_topic = {rel: t for rel, t, _ in sample_topics}
+
+        with bag_out, (csv_out if csv_out is not None else contextlib.nullcontext()):
+            writer = BagWriter(bag_out.path, storage=opts.storage, version=opts.version, store=store).open()
+            try:
+                # input topics, in the bag's order; one output connection per input topic name
+                copy_topic = {}
+                if opts.copy_inputs:
+                    for c in reader.connections:
+                        name = c.topic
+                        if name in out_topics:
+                            name = RECORDED_PREFIX + c.topic
+                            summary.renamed[c.topic] = name
+                        key = ("input", name, c.msgtype)  # a topic may carry several types
+                        copy_topic[c.id] = key
+                        if not writer.has_topic(key):
+                            writer.add_topic(name, c.msgtype, msgdef=c.msgdef.data or None, digest=c.digest or None,
+                                             qos=c.ext.offered_qos_profiles, key=key)
+                for t, typ in out_topics.items():
+                    writer.add_topic(t, typ, qos=[reliable_qos(10)])
+                sink = _CsvSink(csv_out.path, csv) if csv_out is not None else None
+
+                marker_period = int(round(1e9 / marker_rate_hz)) if marker_rate_hz > 0 else None
+                diag_period = int(round(diag_period_s * 1e9))
+                stale_ns = int(round(stale_timeout_s * 1e9))
+                next_marker = None
+                next_diag = None
+                last_joint_log = None
+                last_diag_log = None
+                output_errors = 0
+                summary_markers = [0]
+
+                def diagnostics(now_ns):
+                    stale = last_joint_log is None or now_ns - last_joint_log > stale_ns
+                    extra = {  # as the node reports, plus where the samples came from
+                        "published_samples": joint.accepted,
+                        "markers_published": summary_markers[0],
+                        "last_input_age_s": ("never" if last_joint_log is None
+                                             else f"{max(now_ns - last_joint_log, 0) * 1e-9:.3f}"),
+                        "hand_load_default_kg": f"{model.settings.hand_load_kg:g}",
+                        "source": f"bag process {inp.name}",
+                    }
+                    d = outputs.diagnostic_array(stream.stats, now_ns, name=opts.diagnostics_name, stale=stale,
+                                                 input_rate_hz=stream.stats.input_rate(now_ns * 1e-9),
+                                                 state=stream.state, extra=extra)
+                    writer.write(diag_topic, now_ns, serialize(outputs.DIAGNOSTICS_TYPE, d, store))
+
+                done = 0
+                last_progress = 0.0
+                if progress is not None:
+                    progress(0, total)
+                for conn, log_ns, raw in read_messages(reader, path=inp):
+                    if should_stop is not None and should_stop():
+                        raise _Interrupted()
+                    done += 1
+                    summary.topics_read[conn.topic] = summary.topics_read.get(conn.topic, 0) + 1
+                    if next_diag is None:
+                        next_diag = log_ns + diag_period
+                    while log_ns >= next_diag:  # ticks of bag time passed before this message
+                        diagnostics(next_diag)
+                        last_diag_log = next_diag
+                        next_diag += diag_period
+                    if conn.id in copy_topic:
+                        writer.write(copy_topic[conn.id], log_ns, raw)
+                    if conn.id in joint_ids:
+                        joint.read += 1
+                        try:
+                            msg = deserialize(raw, JOINT_STATE_TYPE, store)
+                        except Exception:  # noqa: BLE001 - bytes that are not a JointState: counted
+                            joint.rejected["undecodable"] += 1
+                            continue
+                        last_joint_log = log_ns
+                        res = stream.process(_stamp_ns(msg.header.stamp), msg.name, msg.position, msg.velocity,
+                                             receive_ns=log_ns, monotonic_s=log_ns * 1e-9)
+                        if isinstance(res, Rejection):
+                            joint.rejected[res.reason] += 1
+                            continue
+                        try:
+                            msgs = [(abs_topic[rel], serialize(typ, fields, store))
+                                    for rel, typ, fields in outputs.sample_messages(res, frame_id, mode)]
+                            marker = None
+                            if marker_period is not None and (next_marker is None or res.stamp_ns >= next_marker):
+                                marker = serialize(outputs.MARKERS_TYPE, outputs.marker_array(res, model.anatomy,
+                                                                                              frame_id), store)
+                        except MessageBuildError:
+                            output_errors += 1
+                            joint.rejected["output_error"] += 1
+                            continue
+                        for topic, data in msgs:
+                            writer.write(topic, log_ns, data)
+                        if marker is not None:  # on a grid of the marker period in sample stamps
+                            writer.write(markers_topic, log_ns, marker)
+                            summary_markers[0] += 1
+                            next_marker = res.stamp_ns + marker_period if next_marker is None else \
+                                next_marker + marker_period
+                            if next_marker <= res.stamp_ns:  # after a gap: restart the grid here
+                                next_marker = res.stamp_ns + marker_period
+                        joint.accepted += 1
+                        if sink is not None:
+                            sink.add(res, log_ns)
+                    elif conn.id in hand_ids:
+                        hand.read += 1
+                        try:
+                            kg = float(deserialize(raw, HAND_LOAD_TYPE, store).data)
+                        except Exception:  # noqa: BLE001
+                            hand.rejected["undecodable"] += 1
+                            continue
+                        rej = stream.add_hand_load(log_ns, kg)
+                        if rej is None:
+                            hand.accepted += 1
+                        else:
+                            hand.rejected[rej.reason] += 1
+                    elif conn.id in wrench_ids:
+                        wrench.read += 1
+                        try:
+                            w = deserialize(raw, WRENCH_TYPE, store)
+                        except Exception:  # noqa: BLE001
+                            wrench.rejected["undecodable"] += 1
+                            continue
+                        stamp = _stamp_ns(w.header.stamp) or log_ns
+                        f, m = w.wrench.force, w.wrench.torque
+                        rej = stream.add_wrench(stamp, w.header.frame_id, (f.x, f.y, f.z), (m.x, m.y, m.z))
+                        if rej is None:
+                            wrench.accepted += 1
+                        else:
+                            wrench.rejected[rej.reason] += 1
+                    if progress is not None:
+                        now = time.monotonic()
+                        if now - last_progress >= 0.1:
+                            progress(done, total)
+                            last_progress = now
+                summary.messages_read = done
+                if done and last_diag_log != end_ns:
+                    diagnostics(max(end_ns, last_diag_log or 0))  # the final counts
+                if progress is not None:
+                    progress(done, total)
+                if sink is not None:
+                    sink.flush()
+                    summary.csv_rows = sink.rows
+                writer.close()
+            except BaseException:
+                writer.abort()
+                raise
+            summary.written = dict(writer.counts)
+            st = stream.stats
+            if st.processed - output_errors != joint.accepted:  # the stream's own count must agree
+                raise BagError(f"internal count mismatch on {opts.joint_topic}: stream processed "
+                               f"{st.processed - output_errors}, bag counted {joint.accepted}")
+            summary.lost_from_stamp_gaps = st.lost
+            summary.zero_stamps = st.zero_stamps
+            summary.estimator_restarts = st.restarts
+            summary.bounded_solves = st.bounded
+            summary.infeasible_solves = st.best_effort
+            summary.failed_solves = st.failed
+            summary.unstable_samples = st.unstable_samples
+            if csv_out is not None and sink.rows == 0:
+                summary.csv, summary.csv_skipped = None, str(csv)  # no file rather than an empty table
+            bag_out.commit()
+            if csv_out is not None and sink.rows:
+                csv_out.commit()
+    except OSError as err:
+        raise OutputError(describe_os_error(err, out)) from err
+    finally:
+        try:
+            reader.close()
+        except Exception:  # noqa: BLE001 - closing a reader of a corrupt file may fail again
+            pass
+    summary.elapsed_s = time.perf_counter() - started
+    return summary
+
+
+# -- several bags ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Job:
+    input: Path
+    output: Path
+    csv: Path | None = None
+
+
+def _bag_name(path: Path) -> str:
+    return path.stem if path.is_file() else path.name
+
+
+def plan_jobs(inputs, out, csv=None) -> tuple[list[Job], bool]:
+    """Jobs for the command line's inputs; (jobs, several) where ``several`` means OUT is a folder.
+
+    One input that is a bag: OUT (and CSV) name the outputs themselves. Several inputs, or a
+    folder holding bags: OUT (and CSV) are folders receiving one ``<bag name>`` output (and
+    ``<bag name>.csv``) per input bag.
+    """
+    inputs = [Path(p) for p in inputs]
+    if not inputs:
+        raise BagError("no input bag given")
+    bags: list[Path] = []
+    for p in inputs:
+        if not p.exists():
+            raise BagError(f"bag {p} does not exist")
+        if is_bag(p):
+            bags.append(p)
+        elif p.is_dir():
+            found = find_bags(p)
+            if not found:
+                raise BagError(f"{p} is neither a bag nor a folder holding bags")
+            bags += found
+        else:
+            raise BagError(f"{p} is not a ROS 2 bag: expected a bag folder or a .mcap or .db3 file")
+    out = Path(out)
+    several = len(inputs) > 1 or not is_bag(inputs[0])
+    if not several:
+        return [Job(bags[0], out, None if csv is None else Path(csv))], False
+    names = [_bag_name(b) for b in bags]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise BagError(f"several input bags are named {', '.join(dup)}: their outputs would collide in {out}")
+    return [Job(b, out / n, None if csv is None else Path(csv) / f"{n}.csv") for b, n in zip(bags, names)], True
+
+
+# worker-process state (set by _init_worker)
+_worker_stop = None
+_worker_progress = None
+
+
+def _init_worker(stop_event, progress_queue):
+    import signal
+
+    global _worker_stop, _worker_progress
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent asks workers to stop through the event
+    _worker_stop, _worker_progress = stop_event, progress_queue
+
+
+def _run_job(index: int, job: Job, options: ProcessOptions):
+    def progress(done, total):
+        if _worker_progress is not None:
+            _worker_progress.put((index, done, total))
+
+    should_stop = (lambda: _worker_stop.is_set()) if _worker_stop is not None else None
+    return process_bag(job.input, job.output, options, csv=job.csv, progress=progress, should_stop=should_stop)
+
+
+def process_jobs(jobs: list[Job], options: ProcessOptions, *, workers: int | None = None, progress=None,
+                 on_done=None, should_stop=None):
+    """Process several bags in parallel worker processes (each builds its own model).
+
+    Returns ``[(job, summary or None, error message or None)]`` in job order.
+    ``progress(done, total)`` aggregates the messages read by every worker; ``on_done(job,
+    summary, error)`` is called as each bag finishes. On Ctrl-C the workers are told to stop,
+    each removes its temporary output, and KeyboardInterrupt is raised again.
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    import queue as queue_mod
+
+    options = options.validated()
+    n = len(jobs)
+    workers = max(1, min(workers or os.cpu_count() or 1, n))
+    ctx = mp.get_context("spawn")
+    stop_event = ctx.Event()
+    pq = ctx.Queue()
+    state = {i: (0, 0) for i in range(n)}
+    results: list = [None] * n
+
+    def drain():
+        changed = False
+        while True:
+            try:
+                i, d, t = pq.get_nowait()
+            except queue_mod.Empty:
+                break
+            state[i] = (d, t)
+            changed = True
+        if changed and progress is not None:
+            progress(sum(d for d, _ in state.values()), sum(t for _, t in state.values()))
+
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                                  initargs=(stop_event, pq))
+    futures = {}
+    try:
+        for i, job in enumerate(jobs):
+            job.output.parent.mkdir(parents=True, exist_ok=True)
+            if job.csv is not None:
+                job.csv.parent.mkdir(parents=True, exist_ok=True)
+            futures[pool.submit(_run_job, i, job, options)] = i
+        pending = set(futures)
+        while pending:
+            if should_stop is not None and should_stop():
+                raise KeyboardInterrupt
+            finished, pending = cf.wait(pending, timeout=0.2, return_when=cf.FIRST_COMPLETED)
+            drain()
+            for fut in finished:
+                i = futures[fut]
+                try:
+                    summary, error = fut.result(), None
+                except BagError as err:
+                    summary, error = None, str(err)
+                except Exception as err:  # noqa: BLE001 - one bad bag does not stop the others
+                    summary, error = None, f"{type(err).__name__}: {err}"
+                results[i] = (jobs[i], summary, error)
+                if on_done is not None:
+                    on_done(jobs[i], summary, error)
+        drain()
+    except BaseException:
+        stop_event.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    finally:
+        pool.shutdown(wait=True)
+        pq.close()
+    return results

@@ -1,0 +1,200 @@
+"""Writing bags with rosbags, and outputs that appear only when complete.
+
+:class:`AtomicOutput` gives a temporary path in a hidden folder next to the final output; the
+output is moved into place with one rename when :meth:`AtomicOutput.commit` is called, and the
+temporary folder is removed whatever happens (error, Ctrl-C). So a run that does not finish
+leaves nothing under the output path, and an existing output replaced with ``overwrite`` stays
+intact until the new one is complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from .errors import OutputError
+
+__all__ = ["AtomicOutput", "BagWriter", "STORAGES", "VERSIONS", "reliable_qos", "TEMP_PREFIX"]
+
+STORAGES = ("mcap", "sqlite3")
+VERSIONS = (8, 9)
+#: name prefix of the temporary folders next to an output (removed when a run ends)
+TEMP_PREFIX = ".shoulder-stability-partial-"
+
+
+def describe_os_error(err: OSError, path) -> str:
+    if err.errno == errno.ENOSPC:
+        return f"no space left on the device writing {path}"
+    if err.errno in (errno.EACCES, errno.EPERM):
+        return f"permission denied writing {path}"
+    if err.errno == errno.EROFS:
+        return f"{path} is on a read-only file system"
+    return f"cannot write {path}: {err.strerror or err}"
+
+
+class AtomicOutput:
+    """A temporary location for ``final`` (a file or a folder), moved into place on commit.
+
+    Use as a context manager: on leaving, the temporary folder is removed; if :meth:`commit`
+    was not called (error, interruption) ``final`` is untouched.
+    """
+
+    def __init__(self, final, *, overwrite: bool = False):
+        self.final = Path(final)
+        self.overwrite = bool(overwrite)
+        self._tmpdir: Path | None = None
+        self.committed = False
+
+    def check(self):
+        """Raise :class:`OutputError` when ``final`` exists and may not be overwritten."""
+        if (self.final.exists() or self.final.is_symlink()) and not self.overwrite:
+            raise OutputError(f"output {self.final} exists already (use --overwrite to replace it)")
+        parent = self.final.parent
+        if not parent.is_dir():
+            raise OutputError(f"cannot write {self.final}: folder {parent} does not exist")
+
+    def __enter__(self) -> "AtomicOutput":
+        self.check()
+        try:
+            self._tmpdir = Path(tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=self.final.parent))
+        except OSError as err:
+            raise OutputError(describe_os_error(err, self.final)) from err
+        return self
+
+    @property
+    def path(self) -> Path:
+        """Where to write: a path (not yet existing) with the final name, in the temporary folder."""
+        if self._tmpdir is None:
+            raise RuntimeError("AtomicOutput is not open")
+        return self._tmpdir / self.final.name
+
+    def commit(self):
+        """Move the completed output into place (replacing the old one if ``overwrite``)."""
+        if self._tmpdir is None or not (self.path.exists()):
+            raise RuntimeError("nothing to commit")
+        old = None
+        try:
+            if self.final.exists() or self.final.is_symlink():
+                if not self.overwrite:
+                    raise OutputError(f"output {self.final} exists already (use --overwrite to replace it)")
+                old = self._tmpdir / (".previous-" + self.final.name)
+                os.replace(self.final, old)
+            os.replace(self.path, self.final)
+        except OSError as err:
+            if old is not None and old.exists() and not self.final.exists():
+                with contextlib.suppress(OSError):
+                    os.replace(old, self.final)  # put the previous output back
+            raise OutputError(describe_os_error(err, self.final)) from err
+        self.committed = True
+
+    def __exit__(self, *exc):
+        if self._tmpdir is not None:
+            shutil.rmtree(self._tmpdir, ignore_errors=True)
+            self._tmpdir = None
+        return False
+
+
+def reliable_qos(depth: int = 10):
+    """rosbags Qos of a reliable, volatile, keep-last publisher (the node's outputs)."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    zero = QosTime(0, 0)
+    return Qos(QosHistory.KEEP_LAST, depth, QosReliability.RELIABLE, QosDurability.VOLATILE, zero, zero,
+               QosLiveliness.AUTOMATIC, zero, False)
+
+
+class BagWriter:
+    """A rosbags writer keyed by topic: ``add_topic`` once, then ``write(topic, log_ns, raw)``.
+
+    A connection is named by its topic, or by the ``key`` given to ``add_topic`` (for a topic
+    that carries several types). Counts the messages written per topic. ``storage`` is ``mcap``
+    or ``sqlite3``, ``version`` the rosbag2 metadata version (8: readable by rosbag2 of ROS 2
+    Jazzy; 9: Kilted and later).
+    """
+
+    def __init__(self, path, *, storage: str = "mcap", version: int = 8, store=None):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        if storage not in STORAGES:
+            raise ValueError(f"storage must be one of {', '.join(STORAGES)}, got {storage!r}")
+        if version not in VERSIONS:
+            raise ValueError(f"bag version must be 8 or 9, got {version!r}")
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        self.path = Path(path)
+        self._writer = Writer(self.path, version=version, storage_plugin=plugin)
+        self._store = store
+        self._connections: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+        self.types: dict[str, str] = {}
+
+    def open(self) -> "BagWriter":
+        try:
+            self._writer.open()
+        except OSError as err:
+            raise OutputError(describe_os_error(err, self.path)) from err
+        return self
+
+    def __enter__(self) -> "BagWriter":
+        return self.open()
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
+
+    def has_topic(self, key) -> bool:
+        return key in self._connections
+
+    def add_topic(self, topic: str, msgtype: str, *, msgdef: str | None = None, digest: str | None = None,
+                  qos=(), key=None):
+        """Register a topic; ``msgdef``/``digest`` default to the type store's definition."""
+        key = topic if key is None else key
+        if key in self._connections:
+            raise ValueError(f"topic {key} added twice")
+        if not msgdef or not digest:
+            store = self._store
+            if store is None:
+                from .codec import typestore
+
+                store = typestore()
+            if msgtype in store.fielddefs:
+                msgdef = msgdef or store.generate_msgdef(msgtype, ros_version=2)[0]
+                digest = digest or store.hash_rihs01(msgtype)
+            else:  # unknown type without a recorded definition: keep what the input had
+                msgdef = msgdef or ""
+                digest = digest or "RIHS01_" + "0" * 64
+        conn = self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=digest,
+                                           offered_qos_profiles=list(qos))
+        self._connections[key] = conn
+        self.counts.setdefault(topic, 0)
+        self.types.setdefault(topic, msgtype)
+        return conn
+
+    def write(self, key, log_ns: int, raw) -> None:
+        """Write raw CDR bytes on the connection named ``key`` (its topic, or the key given)."""
+        conn = self._connections[key]
+        try:
+            self._writer.write(conn, int(log_ns), raw)
+        except OSError as err:
+            raise OutputError(describe_os_error(err, self.path)) from err
+        self.counts[conn.topic] += 1
+
+    def close(self) -> None:
+        try:
+            self._writer.close()
+        except OSError as err:
+            raise OutputError(describe_os_error(err, self.path)) from err
+
+    def abort(self) -> None:
+        with contextlib.suppress(Exception):
+            self._writer.abort()
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())

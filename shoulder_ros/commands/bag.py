@@ -1,0 +1,422 @@
+"""``shoulder-stability bag``: process, play, record, inspect and create ROS 2 bags without rosbag2.
+
+    shoulder-stability bag process IN... -o OUT [--csv FILE] [--overwrite] [--jobs N]
+    shoulder-stability bag play IN [--rate R] [--loop] [--start S] [--duration S] [--clock [HZ]]
+    shoulder-stability bag record OUT --topics T... | --all [--duration S]
+    shoulder-stability bag info IN...
+    shoulder-stability bag from-motion OUT [--motion NAME | --motion-csv FILE]
+
+Exit status: 0 on success, 1 when a bag cannot be read, processed or written (one line on
+stderr says why), 2 for a bad option value, 130 when interrupted (no partial output is left).
+See docs/bags.md.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["add_parser", "run_process", "run_play", "run_record", "run_info", "run_from_motion", "ProgressBar"]
+
+_PROG = "shoulder-stability bag"
+
+
+def add_parser(subparsers) -> None:
+    import argparse
+
+    p = subparsers.add_parser("bag", help="process, play, record and inspect ROS 2 bags (no rosbag2 needed)",
+                              description="Process recorded sessions offline, replay them live over DDS, "
+                                          "record live topics, without ros2 bag. See docs/bags.md.")
+    sub = p.add_subparsers(dest="bag_command", metavar="BAG_COMMAND")
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+    # -- process ------------------------------------------------------------------------------
+    pp = sub.add_parser("process", help="run a bag's JointState samples through the estimator into a new bag",
+                        description="Read ROS 2 bags (mcap or sqlite3), run the JointState samples through the "
+                                    "same pipeline as the live stability_node and write a new bag with the input "
+                                    "topics and every output topic of the node. Several bags (or a folder of bags) "
+                                    "are processed in parallel, one output each, into the folder OUT.")
+    pp.add_argument("inputs", nargs="+", metavar="IN", help="bag folder, .mcap/.db3 file, or folder of bags")
+    pp.add_argument("-o", "--output", required=True, metavar="OUT",
+                    help="output bag (one input bag) or folder of output bags (several)")
+    pp.add_argument("--topic", default="/joint_states", help="JointState topic (default /joint_states)")
+    pp.add_argument("--hand-load-topic", default="/hand_load",
+                    help="std_msgs/Float64 hand-load topic [kg], used when present (default /hand_load)")
+    pp.add_argument("--wrench-topic", default="/interaction_wrench",
+                    help="geometry_msgs/WrenchStamped interaction-wrench topic, used when present "
+                         "(default /interaction_wrench)")
+    pp.add_argument("--csv", metavar="FILE", default=None,
+                    help="also write the per-sample table (a folder of <bag>.csv for several bags)")
+    pp.add_argument("--overwrite", action="store_true", help="replace existing outputs")
+    node = pp.add_argument_group(
+        "estimator settings", "The live node's parameters, so that the results equal the node's: a parameters "
+        "file first, then the options below, then --set. Unset ones take the node's defaults.")
+    node.add_argument("--params-file", metavar="FILE", default=None,
+                      help="the stability_node parameters file used live (ros__parameters of stability_node)")
+    node.add_argument("--config", metavar="FILE", default=None,
+                      help="model file (parameter model_config; default: config/model.yaml)")
+    node.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
+                      help="any stability_node parameter, e.g. --set body_mass_kg=80.0 (repeatable)")
+    node.add_argument("--joint-names", nargs=3, metavar=("PLANE", "ELEVATION", "AXIAL"), default=None,
+                      help="joint names of the humerothoracic angles (parameter joint_names)")
+    node.add_argument("--frame-id", default=None, help="frame_id of the outputs (parameter frame_id; glenoid)")
+    node.add_argument("--wrench-frame", default=None,
+                      help="the only frame_id accepted for interaction wrenches (parameter wrench_frame_id; humerus)")
+    node.add_argument("--aux-timeout", type=float, default=None, metavar="S",
+                      help="a hand load or wrench older than this lapses to zero (parameter load_timeout_s; 0.5)")
+    node.add_argument("--marker-rate", type=float, default=None, metavar="HZ",
+                      help="marker rate in sample time, 0 for none (parameter marker_rate_hz; 30)")
+    pp.add_argument("--namespace", default="", help="namespace the node ran in: prefixes the output topics")
+    pp.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="output storage (default mcap)")
+    pp.add_argument("--bag-version", type=int, choices=(8, 9), default=8,
+                    help="rosbag2 metadata version of the output (default 8, read by ROS 2 Jazzy and later)")
+    pp.add_argument("--jobs", type=int, default=None, metavar="N",
+                    help="worker processes for several bags (default: one per CPU)")
+    prog = pp.add_mutually_exclusive_group()
+    prog.add_argument("--progress", dest="progress", action="store_true", default=None,
+                      help="show a progress bar on stderr (default: when stderr is a terminal)")
+    prog.add_argument("--no-progress", dest="progress", action="store_false")
+    pp.add_argument("--json", action="store_true", help="print the summaries as JSON on stdout")
+    pp.set_defaults(func=run_process)
+
+    # -- play ---------------------------------------------------------------------------------
+    pl = sub.add_parser("play", help="republish a bag live over DDS, paced by its timestamps",
+                        description="Republish a bag's topics live (raw CDR bytes with publishers of the recorded "
+                                    "types), paced by the recorded log times: a pip-only ros2 bag play.",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    pl.add_argument("input", metavar="IN", help="bag folder or .mcap/.db3 file")
+    pl.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    pl.add_argument("--loop", action="store_true", help="play again and again until stopped")
+    pl.add_argument("--start", type=float, default=0.0, metavar="S", help="start this far into the bag [s]")
+    pl.add_argument("--duration", type=float, default=None, metavar="S", help="play this much bag time [s]")
+    pl.add_argument("--clock", type=float, nargs="?", const=100.0, default=None, metavar="HZ",
+                    help="publish the bag time on /clock (at HZ, default 100) for nodes with use_sim_time")
+    pl.add_argument("--topics", nargs="+", default=[], metavar="T", help="play only these topics")
+    pl.add_argument("--exclude", nargs="+", default=[], metavar="T", help="do not play these topics")
+    pl.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish FROM under the name TO")
+    pl.add_argument("--delay", type=float, default=0.0, metavar="S",
+                    help="wait before the first message (lets subscribers discover the publishers) [s]")
+    pl.add_argument("--wait-for", nargs="+", default=[], metavar="T",
+                    help="before playing, wait until these (published) topics have a subscriber")
+    pl.add_argument("--wait-timeout", type=float, default=30.0, metavar="S", help="limit of --wait-for [s]")
+    pl.add_argument("--depth", type=int, default=100, help="publisher queue depth")
+    pl.add_argument("--quiet", action="store_true", help="no summary at the end")
+    pl.set_defaults(func=run_play)
+
+    # -- record -------------------------------------------------------------------------------
+    rc = sub.add_parser("record", help="record live topics into a bag",
+                        description="Record live topics (raw CDR bytes) into a ROS 2 bag with rosbags; Ctrl-C or "
+                                    "SIGTERM stops cleanly with a valid bag.",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    rc.add_argument("output", metavar="OUT", help="bag folder to create")
+    which = rc.add_mutually_exclusive_group(required=True)
+    which.add_argument("--topics", nargs="+", default=[], metavar="T", help="topics to record")
+    which.add_argument("--all", dest="all_topics", action="store_true", help="record every topic that appears")
+    rc.add_argument("--exclude", nargs="+", default=[], metavar="T", help="never record these topics")
+    rc.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="storage of the bag")
+    rc.add_argument("--bag-version", type=int, choices=(8, 9), default=8, help="rosbag2 metadata version")
+    rc.add_argument("--duration", type=float, default=None, metavar="S", help="stop after this long [s]")
+    rc.add_argument("--max-messages", type=int, default=None, metavar="N", help="stop after N messages")
+    rc.add_argument("--depth", type=int, default=1000, help="subscription queue depth")
+    rc.set_defaults(func=run_record)
+
+    # -- info ---------------------------------------------------------------------------------
+    inf = sub.add_parser("info", help="show what bags hold (topics, types, counts, time span)")
+    inf.add_argument("inputs", nargs="+", metavar="IN")
+    inf.add_argument("--json", action="store_true", help="print as JSON")
+    inf.set_defaults(func=run_info)
+
+    # -- from-motion --------------------------------------------------------------------------
+    fm = sub.add_parser("from-motion", help="write a JointState bag of a built-in or CSV motion",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    fm.add_argument("output", metavar="OUT", help="bag folder to create")
+    src = fm.add_mutually_exclusive_group()
+    src.add_argument("--motion", default="abduction_external_rotation", help="built-in motion name")
+    src.add_argument("--motion-csv", metavar="FILE", default=None,
+                     help="motion CSV (time, plane_of_elevation, elevation, axial_rotation in degrees)")
+    fm.add_argument("--duration", type=float, default=10.0, metavar="S", help="built-in motion duration [s]")
+    fm.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="built-in motion sample rate")
+    fm.add_argument("--topic", default="/joint_states")
+    fm.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    fm.add_argument("--bag-version", type=int, choices=(8, 9), default=8)
+    fm.add_argument("--overwrite", action="store_true")
+    fm.set_defaults(func=run_from_motion)
+
+
+# -- shared pieces -----------------------------------------------------------------------------
+def _error(command: str, message: str, code: int = 1) -> int:
+    print(f"{_PROG} {command}: error: {message}", file=sys.stderr)
+    return code
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM raises KeyboardInterrupt (main thread), so a stopped run cleans up like Ctrl-C."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+class ProgressBar:
+    """A one-line textual progress bar on a stream (stderr), redrawn at most 10 times a second."""
+
+    def __init__(self, label: str = "", stream=None, width: int = 30):
+        self.stream = sys.stderr if stream is None else stream
+        self.label = label
+        self.width = width
+        self.started = time.monotonic()
+        self._last = 0.0
+        self._shown = False
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.monotonic()
+        if now - self._last < 0.1 and done < total:
+            return
+        self._last = now
+        frac = min(done / total, 1.0) if total else 1.0
+        fill = int(round(frac * self.width))
+        elapsed = now - self.started
+        eta = (elapsed / frac - elapsed) if frac > 0 else 0.0
+        self.stream.write(f"\r{self.label}[{'#' * fill}{'.' * (self.width - fill)}] {frac * 100:5.1f}% "
+                          f"{done}/{total} msgs  {elapsed:5.1f} s  eta {eta:5.1f} s ")
+        self.stream.flush()
+        self._shown = True
+
+    def close(self) -> None:
+        if self._shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._shown = False
+
+
+def _overrides(items) -> dict:
+    import yaml
+
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise ValueError(f"--set expects NAME=VALUE, got {item!r}")
+        try:
+            out[name.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError as err:
+            raise ValueError(f"--set {name.strip()}: cannot parse value {value!r}") from err
+    return out
+
+
+# -- process -----------------------------------------------------------------------------------
+def _node_parameters(args) -> dict:
+    """stability_node parameter values: the parameters file, then the options, then --set."""
+    values = {}
+    if args.params_file:
+        from ..node.params import node_parameters_from_file
+
+        values.update(node_parameters_from_file(args.params_file))
+    for name, value in (("model_config", args.config),
+                        ("joint_names", list(args.joint_names) if args.joint_names else None),
+                        ("frame_id", args.frame_id), ("wrench_frame_id", args.wrench_frame),
+                        ("load_timeout_s", args.aux_timeout), ("marker_rate_hz", args.marker_rate)):
+        if value is not None:
+            values[name] = value
+    values.update(_overrides(args.overrides))
+    return values
+
+
+def run_process(args) -> int:
+    from ..bag.errors import BagError
+    from ..bag.process import ProcessOptions, plan_jobs, process_bag, process_jobs
+
+    try:
+        opts = ProcessOptions(joint_topic=args.topic, hand_load_topic=args.hand_load_topic,
+                              wrench_topic=args.wrench_topic, parameters=_node_parameters(args),
+                              namespace=args.namespace, storage=args.storage, version=args.bag_version,
+                              overwrite=args.overwrite).validated()
+        if args.jobs is not None and args.jobs < 1:
+            raise ValueError(f"--jobs must be a positive integer, got {args.jobs}")
+        jobs, several = plan_jobs(args.inputs, args.output, args.csv)
+    except BagError as err:
+        return _error("process", str(err))
+    except ValueError as err:
+        return _error("process", str(err), 2)
+    show = sys.stderr.isatty() if args.progress is None else args.progress
+    summaries = []
+    if not several:
+        job = jobs[0]
+        bar = ProgressBar(f"{job.input.name} ") if show else None
+        try:
+            with _sigterm_as_interrupt():
+                summary = process_bag(job.input, job.output, opts, csv=job.csv, progress=bar)
+        except KeyboardInterrupt:
+            if bar:
+                bar.close()
+            print(f"{_PROG} process: interrupted; nothing written to {job.output}", file=sys.stderr)
+            return 130
+        except BagError as err:
+            if bar:
+                bar.close()
+            return _error("process", str(err))
+        except ValueError as err:  # a model setting (ConfigError)
+            if bar:
+                bar.close()
+            return _error("process", str(err), 2)
+        if bar:
+            bar.close()
+        summaries.append(summary)
+        _print_summaries(summaries, args.json)
+        return 0
+
+    out_dir = Path(args.output)
+    created = [d for d in {out_dir, Path(args.csv) if args.csv else None} if d is not None and not d.exists()]
+    if out_dir.exists() and not out_dir.is_dir():
+        return _error("process", f"output {out_dir} must be a folder when processing several bags")
+    bar = ProgressBar(f"{len(jobs)} bags ") if show else None
+    failures = []
+
+    def on_done(job, summary, error):
+        if bar:
+            bar.stream.write("\r\033[K")
+        if error is None:
+            summaries.append(summary)
+            if not args.json:
+                print("\n".join(summary.lines()), flush=True)
+        else:
+            failures.append((job, error))
+            print(f"{_PROG} process: error: {error}", file=sys.stderr, flush=True)
+
+    try:
+        with _sigterm_as_interrupt():
+            process_jobs(jobs, opts, workers=args.jobs, progress=bar, on_done=on_done)
+    except KeyboardInterrupt:
+        if bar:
+            bar.close()
+        _remove_if_empty(created)
+        print(f"{_PROG} process: interrupted; unfinished bags left no output", file=sys.stderr)
+        return 130
+    if bar:
+        bar.close()
+    _remove_if_empty(created)
+    if args.json:
+        _print_summaries(summaries, True)
+    print(f"{len(summaries)} of {len(jobs)} bags processed" + (f", {len(failures)} failed" if failures else ""),
+          file=sys.stderr)
+    return 1 if failures else 0
+
+
+def _remove_if_empty(folders):
+    for d in folders:
+        with contextlib.suppress(OSError):
+            d.rmdir()  # only succeeds when empty
+
+
+def _print_summaries(summaries, as_json: bool):
+    if as_json:
+        print(json.dumps([s.as_dict() for s in summaries], indent=2, default=str))
+    else:
+        for s in summaries:
+            print("\n".join(s.lines()))
+
+
+# -- play --------------------------------------------------------------------------------------
+def run_play(args) -> int:
+    from ..bag.errors import BagError
+    from ..bag.play import PlayOptions, play
+
+    try:
+        remap = {}
+        for item in args.remap:
+            a, sep, b = item.partition(":=")
+            if not sep:
+                raise ValueError(f"--remap expects FROM:=TO, got {item!r}")
+            remap[a] = b
+        opts = PlayOptions(rate=args.rate, loop=args.loop, start_s=args.start, duration_s=args.duration,
+                           clock=args.clock is not None, clock_hz=args.clock if args.clock is not None else 100.0,
+                           topics=tuple(args.topics), exclude=tuple(args.exclude), remap=remap,
+                           delay_s=args.delay, wait_for=tuple(args.wait_for), wait_timeout_s=args.wait_timeout,
+                           depth=args.depth).validated()
+    except ValueError as err:
+        return _error("play", str(err), 2)
+    try:
+        with _sigterm_as_interrupt():
+            summary = play(args.input, opts)
+    except BagError as err:
+        return _error("play", str(err))
+    if not args.quiet:
+        print("\n".join(summary.lines()), file=sys.stderr)
+    return 130 if summary.interrupted else 0
+
+
+# -- record ------------------------------------------------------------------------------------
+def run_record(args) -> int:
+    from ..bag.errors import BagError
+    from ..bag.record import RecordOptions, record
+
+    try:
+        opts = RecordOptions(topics=tuple(args.topics), all_topics=args.all_topics, exclude=tuple(args.exclude),
+                             storage=args.storage, version=args.bag_version, duration_s=args.duration,
+                             max_messages=args.max_messages, depth=args.depth).validated()
+    except ValueError as err:
+        return _error("record", str(err), 2)
+    try:
+        summary = record(args.output, opts)
+    except BagError as err:
+        return _error("record", str(err))
+    print("\n".join(summary.lines()), file=sys.stderr)
+    return 0
+
+
+# -- info --------------------------------------------------------------------------------------
+def run_info(args) -> int:
+    from ..bag.errors import BagError
+    from ..bag.reader import bag_info
+
+    infos, code = [], 0
+    for path in args.inputs:
+        try:
+            infos.append(bag_info(path))
+        except BagError as err:
+            code = _error("info", str(err))
+    if args.json:
+        print(json.dumps([{"path": str(i.path), "storage": i.storage, "version": i.version,
+                           "message_count": i.message_count, "start_ns": i.start_ns, "end_ns": i.end_ns,
+                           "duration_s": i.duration_s,
+                           "topics": [{"name": t.name, "type": t.msgtype, "count": t.count} for t in i.topics]}
+                          for i in infos], indent=2))
+    else:
+        print("\n\n".join("\n".join(i.lines()) for i in infos))
+    return code
+
+
+# -- from-motion -------------------------------------------------------------------------------
+def run_from_motion(args) -> int:
+    from ..bag.errors import BagError
+    from ..bag.motion import write_motion_bag
+    from ..motions import builtin_motion, read_motion_csv
+
+    try:
+        if args.motion_csv:
+            t, q = read_motion_csv(args.motion_csv)
+        else:
+            t, q = builtin_motion(args.motion, duration=args.duration, rate_hz=args.rate)
+        n = write_motion_bag(args.output, t, q, topic=args.topic, storage=args.storage, version=args.bag_version,
+                             overwrite=args.overwrite)
+    except BagError as err:
+        return _error("from-motion", str(err))
+    except (ValueError, OSError) as err:
+        return _error("from-motion", str(err), 2)
+    print(f"wrote {n} JointState samples ({t[-1] - t[0]:.3f} s) on {args.topic} to {args.output}", file=sys.stderr)
+    return 0

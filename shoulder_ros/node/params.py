@@ -1,0 +1,256 @@
+"""The parameters of ``stability_node``: one table, read by the node, its docs and its tests.
+
+No ROS import: the table is plain data, so the documentation (``docs/node.md``), the parameters
+file (``config/stability_node.yaml``) and the offline tools can be checked against it without a
+ROS graph.
+
+Model parameters map one to one onto the validated model settings
+(:class:`shoulder_ros.model.config.Settings`, same flat names): the node passes them to
+``ShoulderModel.from_config`` and the model's own validation gives the error message. Their
+default is ``None`` here, meaning "the value of the model file (``model_config``)": the node
+declares them with the effective values of that file, so ``ros2 param get`` shows what is used.
+Each is declared in table order with the effective value of the model built from the file and the
+overrides declared before it, so a value that depends on another (the de Leva arm length on
+``sex``, the head radius on ``geometry_scale``) shows what is used; dependencies therefore go
+from earlier to later entries. Their ranges repeat the bounds of the settings (a test checks that they agree) so that tools
+such as rqt_reconfigure show them.
+
+Node parameters (topics, queues, timeouts, frames) are validated here, by :func:`check_value`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..model.stream import DEFAULT_JOINT_NAMES
+from ..model.validation import ConfigError, as_float, as_vector
+
+__all__ = ['ParamSpec', 'PARAMS', 'PARAMS_BY_NAME', 'NODE_NAME', 'MODEL_SETTING_PARAMS',
+           'check_value', 'node_parameters_from_file', 'model_from_parameters', 'stream_from_parameters']
+
+NODE_NAME = 'stability_node'
+
+DOUBLE, INTEGER, STRING, BOOL, DOUBLE_ARRAY, STRING_ARRAY = (
+    'double', 'integer', 'string', 'bool', 'double[]', 'string[]')
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter of the node.
+
+    ``default`` None: taken from the model file (only for ``setting`` parameters).
+    ``range``: (from, to) for double and integer parameters (inclusive; see ``strict_min``).
+    ``setting``: the flat model setting it maps onto, or None for a node parameter.
+    """
+
+    name: str
+    type: str
+    default: object
+    description: str
+    read_only: bool
+    range: tuple | None = None
+    setting: str | None = None
+    strict_min: bool = False
+    unit: str = ''
+
+
+def _p(name, type_, default, description, *, read_only, range_=None, setting=None, strict_min=False,
+       unit=''):
+    return ParamSpec(name, type_, default, description, read_only, range_, setting, strict_min, unit)
+
+
+PARAMS: tuple[ParamSpec, ...] = (
+    # -- structural: the input, the queue, the frames ----------------------------------------
+    _p('joint_names', STRING_ARRAY, list(DEFAULT_JOINT_NAMES),
+       'JointState names of the three humerothoracic angles (ISB YXY, rad): plane of elevation, '
+       'elevation, axial rotation (positive internal). Other joints in the message are ignored.',
+       read_only=True),
+    _p('queue_depth', INTEGER, 2000,
+       'History depth (KEEP_LAST) of the best-effort joint_states subscription: samples that '
+       'arrive while a callback runs wait here instead of being dropped. 2000 holds 2 s of a '
+       '1 kHz stream.', read_only=True, range_=(1, 100000)),
+    _p('frame_id', STRING, 'glenoid',
+       'frame_id of every output (glenoid frame: X anterior, Y superior, Z the outward normal of '
+       'the glenoid, origin at the joint centre).', read_only=True),
+    _p('wrench_frame_id', STRING, 'humerus',
+       'The only frame_id accepted on interaction_wrench (humerus frame); wrenches in other frames '
+       'are rejected and counted.', read_only=True),
+    _p('diagnostics_period_s', DOUBLE, 1.0, 'Period of the /diagnostics status.', read_only=True,
+       range_=(0.05, 60.0), unit='s'),
+    # -- the model (mapped onto the model settings) -------------------------------------------
+    _p('model_config', STRING, '',
+       'Path of a model file (schema shoulder_ros.model/1); empty: the package default '
+       'config/model.yaml. The model parameters below override single settings of that file.',
+       read_only=True),
+    _p('side', STRING, None, 'Shoulder computed: right or left (ISB mirrored frames for a left arm).',
+       read_only=True, setting='side'),
+    _p('sex', STRING, None, 'male or female: the de Leva segment tables used.', read_only=True,
+       setting='sex'),
+    _p('body_mass_kg', DOUBLE, None, 'Subject body mass (arm segment masses, %BW).', read_only=True,
+       range_=(1.0, 500.0), setting='body_mass_kg', unit='kg'),
+    _p('geometry_scale', DOUBLE, None, 'Factor on the joint geometry (attachments, head, glenoid).',
+       read_only=True, range_=(0.3, 3.0), setting='geometry_scale'),
+    _p('arm_length_m', DOUBLE, None, 'Shoulder to hand end.', read_only=True, range_=(0.2, 1.5),
+       setting='arm_length_m', unit='m'),
+    _p('head_radius_m', DOUBLE, None, 'Radius of the humeral-head sphere the muscles wrap over.',
+       read_only=True, range_=(0.005, 0.06), setting='head_radius_m', unit='m'),
+    _p('max_stress', DOUBLE, None, 'Maximum muscle stress k: upper bound F <= k PCSA.', read_only=True,
+       range_=(1e4, 1e7), setting='max_stress', unit='Pa'),
+    _p('rhythm_ratio', DOUBLE, None, 'Scapulohumeral rhythm: glenohumeral to scapular elevation '
+       'above the onset.', read_only=True, range_=(0.1, 100.0), setting='rhythm_ratio'),
+    _p('rhythm_onset_deg', DOUBLE, None, 'Humerothoracic elevation below which all elevation is '
+       'glenohumeral.', read_only=True, range_=(0.0, 180.0), setting='rhythm_onset_deg', unit='deg'),
+    _p('gravity_direction', DOUBLE_ARRAY, None, 'Direction of gravity in the thorax frame (X anterior, '
+       'Y superior, Z lateral), normalised: upright [0, -1, 0], supine [-1, 0, 0], reclined in '
+       'between.', read_only=True, setting='gravity_direction'),
+    _p('gravity_mps2', DOUBLE, None, 'Magnitude of gravity.', read_only=True, range_=(0.0, 100.0),
+       setting='gravity_mps2', unit='m/s^2'),
+    _p('cutoff_hz', DOUBLE, None, 'Bandwidth of the causal rate estimator (delay: see docs/node.md).',
+       read_only=True, range_=(0.0, 1000.0), setting='cutoff_hz', strict_min=True, unit='Hz'),
+    _p('max_gap_s', DOUBLE, None, 'A stamp gap longer than this restarts the rate estimator.',
+       read_only=True, range_=(0.0, 60.0), setting='max_gap_s', strict_min=True, unit='s'),
+    _p('load_sharing_mode', STRING, None, 'Load-sharing method: paper (minimum sum of squared muscle '
+       'stresses with bounds), constrained (also keeps the contact force inside the stability '
+       'region) or penalty (penalises the force outside the region).', read_only=True,
+       setting='load_sharing_mode'),
+    _p('penalty_weight', DOUBLE, None, 'penalty mode: weight of the squared distance of the contact '
+       'force outside the stability region (in body weights).', read_only=True, range_=(0.0, 1e9),
+       setting='penalty_weight'),
+    _p('region_sides', INTEGER, None, 'Sides of the polygon approximating the stability region in '
+       'the constrained and penalty modes.', read_only=True, range_=(4, 256), setting='region_sides'),
+    _p('stability_demand', BOOL, None, 'Compute the stability demand (the extra effort of keeping the '
+       'force inside the region; one more solve per sample).', read_only=True,
+       setting='stability_demand'),
+    # -- changeable at run time ---------------------------------------------------------------
+    _p('threshold_deg', DOUBLE, None, 'Anterior stability margin below which the state becomes '
+       'unstable.', read_only=False, range_=(-90.0, 90.0), setting='threshold_deg', unit='deg'),
+    _p('hysteresis_deg', DOUBLE, None, 'Margin above the threshold needed to return to stable.',
+       read_only=False, range_=(0.0, 45.0), setting='hysteresis_deg', unit='deg'),
+    _p('hand_load_kg', DOUBLE, None, 'Mass held in the hand until a hand_load message arrives.',
+       read_only=False, range_=(0.0, 200.0), setting='hand_load_kg', unit='kg'),
+    _p('load_timeout_s', DOUBLE, 0.5, 'A hand_load or interaction_wrench value older than this (at a '
+       "sample's stamp) lapses to zero, counted in the diagnostics.", read_only=False,
+       range_=(0.001, 3600.0), unit='s'),
+    _p('wrench_point', DOUBLE_ARRAY, None, 'Point of application of the interaction force, humerus '
+       'frame; default: the centre of mass of the hand.', read_only=False, unit='m'),
+    _p('marker_rate_hz', DOUBLE, 30.0, 'Maximum rate of glenohumeral/markers; 0 switches the markers '
+       'off.', read_only=False, range_=(0.0, 1000.0), unit='Hz'),
+    _p('stale_timeout_s', DOUBLE, 1.0, 'Diagnostics report STALE when no joint_states sample arrived '
+       'for this long.', read_only=False, range_=(0.01, 3600.0), unit='s'),
+)
+
+PARAMS_BY_NAME = {p.name: p for p in PARAMS}
+MODEL_SETTING_PARAMS = tuple(p.name for p in PARAMS if p.setting)
+#: a wrench_point farther than this from the joint centre is refused [m]
+MAX_WRENCH_POINT_M = 2.0
+
+
+def check_value(name: str, value):
+    """Validate a node parameter (one without ``setting``); returns the value or raises ConfigError.
+
+    Model parameters are validated by the model settings instead.
+    """
+    spec = PARAMS_BY_NAME[name]
+    src = 'parameter'
+    if name == 'joint_names':
+        names = list(value)
+        if len(names) != 3 or len(set(names)) != 3 or not all(isinstance(n, str) and n for n in names):
+            raise ConfigError(f'joint_names must be three distinct non-empty names, got {names!r}')
+        return names
+    if name == 'wrench_point':
+        p = as_vector(list(value), name, source=src)
+        if float(math.sqrt(float((p * p).sum()))) > MAX_WRENCH_POINT_M:
+            raise ConfigError(f'wrench_point must lie within {MAX_WRENCH_POINT_M:g} m of the joint centre, '
+                              f'got {p.tolist()!r}')
+        return [float(x) for x in p]
+    if name in ('frame_id', 'wrench_frame_id'):
+        if not isinstance(value, str) or not value.strip() or value != value.strip():
+            raise ConfigError(f'{name} must be a non-empty frame name without spaces at the ends, '
+                              f'got {value!r}')
+        return value
+    if spec.type == INTEGER:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f'{name} must be an integer, got {value!r}')
+        lo, hi = spec.range
+        if not lo <= value <= hi:
+            raise ConfigError(f'{name} must lie in [{lo}, {hi}], got {value!r}')
+        return int(value)
+    if spec.type == DOUBLE:
+        lo, hi = spec.range
+        return as_float(value, name, source=src, minimum=lo, maximum=hi, strict_min=spec.strict_min)
+    if spec.type == STRING and not isinstance(value, str):
+        raise ConfigError(f'{name} must be a string, got {value!r}')
+    return value
+
+
+def node_parameters_from_file(path, node_name: str = NODE_NAME) -> dict:
+    """The ``ros__parameters`` of ``node_name`` in a ROS parameters file, as a flat dict.
+
+    Keys that match the node: ``node_name``, ``/node_name``, ``/ns/node_name``, ``/**/node_name``,
+    ``/**`` (later entries in the file override earlier ones, as in ROS). Nested parameter
+    groups are flattened with dots. Raises ConfigError when the file cannot be read.
+    """
+    import yaml  # noqa: PLC0415
+
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text(encoding='utf-8'))
+    except OSError as err:
+        raise ConfigError(f'cannot read parameters file {path}: {err.strerror or err}') from err
+    except yaml.YAMLError as err:
+        raise ConfigError(f'parameters file {path} is not valid YAML: {err}') from err
+    if not isinstance(data, dict):
+        raise ConfigError(f'parameters file {path} must hold a mapping of node names')
+    out: dict = {}
+
+    def flatten(prefix, node):
+        for k, v in node.items():
+            key = f'{prefix}.{k}' if prefix else str(k)
+            if isinstance(v, dict):
+                flatten(key, v)
+            else:
+                out[key] = v
+
+    for key, section in data.items():
+        last = str(key).rstrip('/').rsplit('/', 1)[-1]
+        if last in (node_name, '**') and isinstance(section, dict):
+            params = section.get('ros__parameters')
+            if isinstance(params, dict):
+                flatten('', params)
+    return out
+
+
+def model_from_parameters(values: dict):
+    """The model the node builds from these parameter values (ROS-free; e.g. for offline tools).
+
+    ``values``: parameter name -> value, for instance :func:`node_parameters_from_file`. Model
+    parameters present override the settings of ``model_config``; absent ones keep the file's.
+    Raises ConfigError naming an unknown parameter or an invalid value.
+    """
+    from ..model import ShoulderModel  # noqa: PLC0415
+
+    unknown = sorted(set(values) - set(PARAMS_BY_NAME) - {'use_sim_time'})
+    if unknown:
+        raise ConfigError(f'unknown stability_node parameter(s) {", ".join(unknown)}; '
+                          f'known: {", ".join(PARAMS_BY_NAME)}')
+    overrides = {}
+    for spec in PARAMS:
+        if spec.setting is not None and spec.name in values:
+            v = values[spec.name]
+            overrides[spec.setting] = tuple(v) if isinstance(v, list) else v
+    return ShoulderModel.from_config(values.get('model_config') or None, **overrides)
+
+
+def stream_from_parameters(values: dict, model=None):
+    """The :class:`StabilityStream` the node runs with these parameter values (ROS-free)."""
+    from ..model.stream import StabilityStream  # noqa: PLC0415
+
+    model = model_from_parameters(values) if model is None else model
+    node = {spec.name: check_value(spec.name, values.get(spec.name, spec.default))
+            for spec in PARAMS if spec.setting is None and spec.default is not None and spec.name != 'model_config'}
+    point = values.get('wrench_point')
+    return StabilityStream(model, node['joint_names'], aux_timeout_s=node['load_timeout_s'],
+                           wrench_frame=node['wrench_frame_id'],
+                           wrench_point=None if point is None else check_value('wrench_point', point))

@@ -1,0 +1,421 @@
+"""``stability_node``: live glenohumeral stability estimates from a JointState stream.
+
+Every ``joint_states`` sample goes through one :class:`shoulder_ros.model.stream.StabilityStream`
+(the engine the bag tools use too), and each processed sample is published on the topics of
+:mod:`shoulder_ros.outputs`, stamped with the input's stamp, in the ``glenoid`` frame::
+
+    ros2 run shoulder_ros stability_node --ros-args --params-file config/stability_node.yaml
+
+Inputs: ``joint_states`` (sensor_msgs/JointState, best effort, deep KEEP_LAST queue),
+``hand_load`` (std_msgs/Float64, kg), ``interaction_wrench`` (geometry_msgs/WrenchStamped in the
+humerus frame). Outputs: ``glenohumeral/contact_force``, ``glenohumeral/rotator_cuff_force``,
+``glenohumeral/deltoid_force``, ``muscle_forces``, ``anterior_instability``, ``stability``
+(shoulder_msgs/StabilityEstimate), ``glenohumeral/markers`` (rate limited) and ``/diagnostics``.
+Service ``~/reset`` (std_srvs/Trigger). Parameters: :mod:`shoulder_ros.node.params`;
+everything is described in ``docs/node.md``.
+
+When the shoulder_msgs package cannot be imported (or its type support cannot be loaded) the
+node warns once and publishes every standard topic; ``stability`` is then off.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..model import ShoulderModel
+from ..model.stream import Rejection, StabilityStream
+from ..model.validation import ConfigError
+from .. import outputs
+from .messages import message_class, to_message
+from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, NODE_NAME, PARAMS, PARAMS_BY_NAME, STRING_ARRAY,
+                     ParamSpec, check_value)
+
+__all__ = ['StabilityNode', 'main', 'INPUT_QOS', 'OUTPUT_QOS']
+
+#: QoS of the per-sample outputs, markers and diagnostics
+OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+#: QoS of the optional inputs (best effort: both reliable and best-effort publishers match)
+INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                       durability=DurabilityPolicy.VOLATILE)
+
+JOINT_STATES_TOPIC = 'joint_states'
+#: joint_states samples processed per callback at most (the queued ones taken in one go)
+DRAIN_BATCH = 50
+HAND_LOAD_TOPIC = 'hand_load'
+WRENCH_TOPIC = 'interaction_wrench'
+RESET_SERVICE = '~/reset'
+
+
+def joint_states_qos(depth: int) -> QoSProfile:
+    """Best effort (matches reliable and best-effort publishers), KEEP_LAST ``depth``, volatile."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=spec.description + (f' [{spec.unit}]' if spec.unit else ''),
+                            read_only=spec.read_only)
+    if spec.range is not None and spec.type == DOUBLE:
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]),
+                                                     to_value=float(spec.range[1]), step=0.0)]
+        if spec.strict_min:
+            d.additional_constraints = f'> {spec.range[0]:g}'
+    elif spec.range is not None and spec.type == INTEGER:
+        d.integer_range = [IntegerRange(from_value=int(spec.range[0]), to_value=int(spec.range[1]), step=0)]
+    elif spec.type == DOUBLE_ARRAY:
+        d.additional_constraints = 'three finite numbers (write them as floats, e.g. [0.0, -1.0, 0.0])'
+    elif spec.name == 'side':
+        d.additional_constraints = 'right or left'
+    elif spec.name == 'load_sharing_mode':
+        d.additional_constraints = 'paper, constrained or penalty'
+    elif spec.name == 'sex':
+        d.additional_constraints = 'male or female'
+    elif spec.name == 'joint_names':
+        d.additional_constraints = 'three distinct non-empty names'
+    return d
+
+
+def _plain(value):
+    """A settings value as a ROS parameter value (tuples to lists of floats, numpy to Python)."""
+    if isinstance(value, (tuple, list)):
+        return [float(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+class StabilityNode(Node):
+    """The stability estimator node (see the module docstring and docs/node.md)."""
+
+    def __init__(self, node_name: str = NODE_NAME, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self._declared: dict[str, object] = {}
+        self._build_model()
+        self._frame_id = self._declared['frame_id']
+        self._mode = self._model.settings.load_sharing_mode
+        self._marker_period_ns = self._period_ns(self._declared['marker_rate_hz'])
+        self._stale_timeout_ns = int(round(self._declared['stale_timeout_s'] * 1e9))
+        self._published = 0
+        self._markers_published = 0
+        self._aux_received = {'hand_load': 0, 'interaction_wrench': 0}
+        self._output_errors = 0
+        self._last_marker_ns = None
+        self._last_input_ns = None
+        self._warned = set()
+        self._lapsed = {'hand_load': False, 'interaction_wrench': False}
+
+        # -- outputs ------------------------------------------------------------------------
+        self._pubs = {}
+        self.stability_error = None
+        for topic, type_name in outputs.TOPICS.items():
+            try:
+                self._pubs[topic] = self.create_publisher(message_class(type_name), topic, OUTPUT_QOS)
+            except Exception as err:  # noqa: BLE001 - only shoulder_msgs may be missing
+                if not type_name.startswith('shoulder_msgs/'):
+                    raise
+                self.stability_error = f'{type(err).__name__}: {err}'
+        if self.stability_error is not None:
+            self.get_logger().warning(
+                f'shoulder_msgs is not available ({self.stability_error}): the {outputs.STABILITY_TOPIC!r} '
+                'topic is off; every standard topic is published. Build the interface package '
+                '(make msgs, or colcon build) to enable it.')
+        self._markers_pub = self.create_publisher(message_class(outputs.MARKERS_TYPE), outputs.MARKERS_TOPIC,
+                                                  OUTPUT_QOS)
+        self._diag_pub = self.create_publisher(message_class(outputs.DIAGNOSTICS_TYPE), outputs.DIAGNOSTICS_TOPIC,
+                                               OUTPUT_QOS)
+
+        # -- inputs -------------------------------------------------------------------------
+        from geometry_msgs.msg import WrenchStamped
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+        from std_srvs.srv import Trigger
+
+        self._joint_sub = self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
+                                                   joint_states_qos(self._declared['queue_depth']))
+        self._drain = True
+        self._hand_sub = self.create_subscription(Float64, HAND_LOAD_TOPIC, self._on_hand_load, INPUT_QOS)
+        self._wrench_sub = self.create_subscription(WrenchStamped, WRENCH_TOPIC, self._on_wrench, INPUT_QOS)
+        self._reset_srv = self.create_service(Trigger, RESET_SERVICE, self._on_reset)
+        # wall-clock (steady) timer: diagnostics, and STALE, go on when a simulated clock stops
+        self._diag_timer = self.create_timer(self._declared['diagnostics_period_s'], self._publish_diagnostics,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        s = self._model.settings
+        self.get_logger().info(
+            f'ready: joint_states {list(self._stream.joint_names)} (queue {self._declared["queue_depth"]}), '
+            f'{s.side} shoulder, {s.body_mass_kg:g} kg, gravity {list(s.gravity_direction)}, rate cut-off '
+            f'{s.cutoff_hz:g} Hz, threshold {s.threshold_deg:g} deg (hysteresis {s.hysteresis_deg:g} deg), '
+            f'stability topic {"on" if self.stability_error is None else "off"}')
+
+    # -- parameters -------------------------------------------------------------------------
+    def _declare(self, spec: ParamSpec, default):
+        try:
+            value = self.declare_parameter(spec.name, default, _descriptor(spec)).value
+        except ParameterException as err:
+            raise ConfigError(f'parameter {spec.name}: {err}') from err
+        if spec.type in (DOUBLE_ARRAY, STRING_ARRAY):
+            value = list(value)
+        self._declared[spec.name] = value
+        return value
+
+    def _build_model(self):
+        """Declare every parameter and build the model and the stream from them.
+
+        Node parameters first (validated here), then ``model_config``, then the model settings
+        in table order, each declared with the effective value of the model built so far (so
+        ``ros2 param get`` shows what is used), then ``wrench_point`` (default: the hand).
+        """
+        for spec in PARAMS:
+            if spec.setting is None and spec.default is not None and spec.name != 'model_config':
+                self._declared[spec.name] = check_value(spec.name, self._declare(spec, spec.default))
+        path = self._declare(PARAMS_BY_NAME['model_config'], '') or None
+        model = ShoulderModel.from_config(path)
+        overrides = {}
+        for spec in PARAMS:
+            if spec.setting is None:
+                continue
+            default = _plain(getattr(model.settings, spec.setting))
+            value = self._declare(spec, default)
+            if value != default:
+                overrides[spec.setting] = tuple(value) if isinstance(value, list) else value
+                model = ShoulderModel.from_config(path, **overrides)
+        self._model = model
+        wrench_point = check_value('wrench_point', self._declare(
+            PARAMS_BY_NAME['wrench_point'], [float(x) for x in model.default_external_point]))
+        self._stream = StabilityStream(model, self._declared['joint_names'],
+                                       aux_timeout_s=self._declared['load_timeout_s'],
+                                       wrench_frame=self._declared['wrench_frame_id'], wrench_point=wrench_point)
+        if overrides:
+            self.get_logger().info('model settings from parameters: '
+                                   + ', '.join(f'{k}={v!r}' for k, v in overrides.items()))
+
+    @property
+    def model(self) -> ShoulderModel:
+        return self._model
+
+    @property
+    def stream(self) -> StabilityStream:
+        return self._stream
+
+    @staticmethod
+    def _period_ns(rate_hz: float):
+        return None if rate_hz <= 0.0 else int(round(1e9 / rate_hz))
+
+    def _validate_parameters(self, params) -> SetParametersResult:
+        """Refuse a change with a reason unless every parameter in it is valid (nothing changes)."""
+        settings = {}
+        try:
+            for p in params:
+                spec = PARAMS_BY_NAME.get(p.name)
+                if spec is None:
+                    continue  # use_sim_time and other parameters rclpy declares
+                if spec.read_only:
+                    return SetParametersResult(successful=False, reason=f'{p.name} is read-only')
+                if spec.setting is not None:
+                    settings[spec.setting] = p.value
+                else:
+                    check_value(p.name, p.value)
+            if settings:
+                self._model.settings.with_overrides(source='parameter', **settings)
+        except (ConfigError, ValueError, TypeError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params) -> None:
+        settings = {}
+        for p in params:
+            spec = PARAMS_BY_NAME.get(p.name)
+            if spec is None:
+                continue
+            value = list(p.value) if spec.type in (DOUBLE_ARRAY, STRING_ARRAY) else p.value
+            self._declared[p.name] = value
+            if spec.setting is not None:
+                settings[spec.setting] = value
+            elif p.name == 'load_timeout_s':
+                self._stream.aux_timeout_ns = int(round(value * 1e9))
+            elif p.name == 'wrench_point':
+                self._stream.wrench_point = np.asarray(check_value('wrench_point', value), dtype=float)
+            elif p.name == 'marker_rate_hz':
+                self._marker_period_ns = self._period_ns(value)
+            elif p.name == 'stale_timeout_s':
+                self._stale_timeout_ns = int(round(value * 1e9))
+        if settings:
+            # Only threshold_deg, hysteresis_deg and hand_load_kg change at run time: they are
+            # read per sample from the settings (hand load) and the stream's monitor.
+            new = self._model.settings.with_overrides(source='parameter', **settings)
+            self._model.settings = new
+            self._stream.set_threshold(new.threshold, new.hysteresis)
+        self.get_logger().info('parameters changed: ' + ', '.join(f'{p.name}={p.value!r}' for p in params))
+
+    # -- inputs -----------------------------------------------------------------------------
+    def _now_ns(self) -> int:
+        """ROS time (simulated with use_sim_time): stamps of unstamped inputs, diagnostics header."""
+        return self.get_clock().now().nanoseconds
+
+    def _warn_once(self, key: str, text: str):
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warning(text)
+
+    def _on_joint_state(self, msg) -> None:
+        """Process a sample, then the samples already queued behind it (at most DRAIN_BATCH).
+
+        Taking the queued samples here, instead of one per executor cycle, saves the executor's
+        wait-set overhead per sample (a few hundred microseconds in rclpy), which doubles the
+        sustainable input rate. The batch is bounded so that the other callbacks (hand_load,
+        interaction_wrench, ~/reset, parameters, diagnostics) wait at most DRAIN_BATCH samples.
+        """
+        self._process_sample(msg)
+        if self._drain:
+            sub = self._joint_sub
+            try:
+                for _ in range(DRAIN_BATCH - 1):
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if taken is None:
+                        break
+                    self._process_sample(taken[0])
+            except (AttributeError, TypeError) as err:  # an rclpy without this take interface
+                self._drain = False
+                self.get_logger().info(f'queued samples are taken one per executor cycle ({err})')
+
+    def _process_sample(self, msg) -> None:
+        now = self._now_ns()
+        mono = time.monotonic_ns()  # staleness, input rate and marker rate: wall clock
+        self._last_input_ns = mono
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        st = self._stream.stats
+        lapsed_before = (st.hand_load_lapsed, st.wrench_lapsed)
+        out = self._stream.process(stamp_ns, msg.name, msg.position, msg.velocity, receive_ns=now,
+                                   monotonic_s=mono * 1e-9)
+        if isinstance(out, Rejection):
+            self.get_logger().warning(f'joint_states sample rejected ({out.reason}): {out.detail}',
+                                      throttle_duration_sec=1.0)
+            return
+        if out.stamp_from_receive_time:
+            self._warn_once('zero_stamp', 'joint_states samples with a zero header.stamp: stamped with the '
+                                          'receive time instead (counted in the diagnostics)')
+        self._note_lapse('hand_load', st.hand_load_lapsed > lapsed_before[0])
+        self._note_lapse('interaction_wrench', st.wrench_lapsed > lapsed_before[1])
+        try:
+            messages = [(self._pubs.get(topic), to_message(type_name, fields))
+                        for topic, type_name, fields in outputs.sample_messages(out, self._frame_id, self._mode)
+                        if topic in self._pubs]
+            marker = None
+            if self._marker_period_ns is not None and (
+                    self._last_marker_ns is None or mono - self._last_marker_ns >= self._marker_period_ns):
+                marker = to_message(outputs.MARKERS_TYPE,
+                                    outputs.marker_array(out, self._model.anatomy, self._frame_id))
+        except Exception as err:  # noqa: BLE001 - a conversion bug must not stop the node
+            self._output_errors += 1
+            self.get_logger().error(f'cannot build the output messages ({type(err).__name__}: {err}); '
+                                    'sample not published (counted in output_errors)', throttle_duration_sec=1.0)
+            return
+        for pub, message in messages:
+            pub.publish(message)
+        self._published += 1
+        if marker is not None:
+            self._last_marker_ns = mono
+            self._markers_pub.publish(marker)
+            self._markers_published += 1
+
+    def _note_lapse(self, topic: str, lapsed: bool):
+        if lapsed and not self._lapsed[topic]:
+            self.get_logger().warning(
+                f'{topic} is older than load_timeout_s ({self._declared["load_timeout_s"]:g} s) at the sample '
+                'stamps: using zero until a new value arrives (counted in the diagnostics)')
+        self._lapsed[topic] = lapsed
+
+    def _on_hand_load(self, msg) -> None:
+        self._aux_received['hand_load'] += 1
+        rej = self._stream.add_hand_load(self._now_ns(), msg.data)
+        if rej is not None:
+            self.get_logger().warning(f'hand_load rejected ({rej.reason}): {rej.detail}', throttle_duration_sec=1.0)
+
+    def _on_wrench(self, msg) -> None:
+        self._aux_received['interaction_wrench'] += 1
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if stamp_ns == 0:
+            stamp_ns = self._now_ns()
+        f, m = msg.wrench.force, msg.wrench.torque
+        rej = self._stream.add_wrench(stamp_ns, msg.header.frame_id, (f.x, f.y, f.z), (m.x, m.y, m.z))
+        if rej is not None:
+            self.get_logger().warning(f'interaction_wrench rejected ({rej.reason}): {rej.detail}',
+                                      throttle_duration_sec=1.0)
+
+    def _on_reset(self, request, response):
+        self._stream.reset()
+        self._published = 0
+        self._markers_published = 0
+        self._aux_received = {k: 0 for k in self._aux_received}
+        self._output_errors = 0
+        self._last_marker_ns = None
+        self._lapsed = {k: False for k in self._lapsed}
+        response.success = True
+        response.message = ('cleared the rate estimator, the instability hysteresis, the hand load and '
+                            'interaction wrench history and every counter')
+        self.get_logger().info('reset: ' + response.message)
+        return response
+
+    # -- diagnostics ------------------------------------------------------------------------
+    def diagnostics_fields(self) -> dict:
+        """The DiagnosticArray of this moment as plain fields (see outputs.diagnostic_array)."""
+        mono = time.monotonic_ns()
+        stale = self._last_input_ns is None or mono - self._last_input_ns > self._stale_timeout_ns
+        st = self._stream.stats
+        extra = {
+            'published_samples': self._published,
+            'output_errors': self._output_errors,
+            'markers_published': self._markers_published,
+            'queue_depth': self._declared['queue_depth'],
+            'last_input_age_s': ('never' if self._last_input_ns is None
+                                 else f'{(mono - self._last_input_ns) * 1e-9:.3f}'),
+            'hand_load_received': self._aux_received['hand_load'],
+            'interaction_wrench_received': self._aux_received['interaction_wrench'],
+            'hand_load_default_kg': f'{self._model.settings.hand_load_kg:g}',
+        }
+        return outputs.diagnostic_array(
+            st, self._now_ns(), name=f'{self.get_fully_qualified_name()}: glenohumeral stability', stale=stale,
+            input_rate_hz=st.input_rate(mono * 1e-9), state=self._stream.state,
+            stability_on=self.stability_error is None, extra=extra)
+
+    def _publish_diagnostics(self) -> None:
+        self._diag_pub.publish(to_message(outputs.DIAGNOSTICS_TYPE, self.diagnostics_fields()))
+
+
+def main(args=None) -> int:
+    """Console script ``stability_node`` (Jazzy idiom; Ctrl-C and SIGTERM end it cleanly)."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = StabilityNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ConfigError, ParameterException) as err:
+        rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {err}')
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,156 @@
+"""The bag tools' type store and message builder: plain dicts of outputs.py -> CDR bytes.
+
+Bytes built here are read back with rosbags and with the real ROS type support
+(rclpy.serialization), so a message written to a bag is what a ROS subscriber would decode.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from shoulder_ros import outputs
+from shoulder_ros.bag import codec
+from shoulder_ros.model import ShoulderModel
+from shoulder_ros.model.stream import DEFAULT_JOINT_NAMES, StabilityStream
+from shoulder_ros.motions import builtin_motion
+
+from msg_samples import full_estimate, plain as rclpy_plain
+
+
+@pytest.fixture(scope="module")
+def stream_outputs():
+    model = ShoulderModel.from_config()
+    stream = StabilityStream(model)
+    t, q = builtin_motion("abduction_external_rotation", duration=2.0, rate_hz=50)
+    outs = [stream.process(1_000_000_000 + int(round(tk * 1e9)), DEFAULT_JOINT_NAMES, qk) for tk, qk in zip(t, q)]
+    return model, stream, [o for o in outs if hasattr(o, "result")]
+
+
+def test_both_shoulder_msgs_types_are_registered():
+    store = codec.typestore()
+    for name in ("shoulder_msgs/msg/Locus", "shoulder_msgs/msg/StabilityEstimate"):
+        assert codec.known_type(name, store)
+        msgdef, _ = store.generate_msgdef(name, ros_version=2)
+        assert msgdef.strip()
+    names = [n for n, _ in store.fielddefs["shoulder_msgs/msg/StabilityEstimate"][1]]
+    assert names[:3] == ["header", "state", "anterior_instability"]
+    assert "compute_time" in names
+
+
+def test_every_output_message_round_trips_through_rosbags(stream_outputs):
+    model, stream, outs = stream_outputs
+    out = outs[len(outs) // 2]
+    msgs = list(outputs.sample_messages(out, "glenoid", "paper"))
+    msgs.append((outputs.MARKERS_TOPIC, outputs.MARKERS_TYPE, outputs.marker_array(out, model.anatomy)))
+    msgs.append((outputs.DIAGNOSTICS_TOPIC, outputs.DIAGNOSTICS_TYPE,
+                 outputs.diagnostic_array(stream.stats, 5, name="n", stale=False, input_rate_hz=50.0,
+                                          state=stream.state)))
+    assert len(msgs) == len(outputs.TOPICS) + 2
+    for topic, typename, fields in msgs:
+        raw = codec.serialize(typename, fields)
+        back = codec.plain(codec.deserialize(raw, typename))
+        # every key of the dict arrives with its value; fields the dict leaves out are defaults
+        for key, value in fields.items():
+            assert _close(back[key], value), (topic, key)
+
+
+def _close(a, b):
+    if isinstance(b, dict):
+        return all(_close(a[k], v) for k, v in b.items())
+    if isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b))
+    if isinstance(b, float):
+        return a == b or (math.isclose(a, b, rel_tol=1e-6) and isinstance(a, float))  # float32 fields (colours)
+    return a == b
+
+
+def test_bytes_decode_with_the_ros_type_support(stream_outputs):
+    """The CDR a bag holds is what rclpy (the real type support) decodes."""
+    from rclpy.serialization import deserialize_message
+    from shoulder_msgs.msg import StabilityEstimate
+
+    _, _, outs = stream_outputs
+    fields = outputs.stability_estimate(outs[-1], {"stamp": {"sec": 7, "nanosec": 9}, "frame_id": "glenoid"})
+    msg = deserialize_message(codec.serialize("shoulder_msgs/msg/StabilityEstimate", fields), StabilityEstimate)
+    got = rclpy_plain(msg)
+    for key, value in fields.items():
+        assert _close(got[key], value), key
+
+
+def test_rclpy_message_equals_rosbags_message():
+    """A full estimate built from plain fields equals the rclpy sample message field by field."""
+    from rclpy.serialization import deserialize_message
+    from shoulder_msgs.msg import StabilityEstimate
+
+    sample = full_estimate()
+    fields = rclpy_plain(sample)
+    raw = codec.serialize("shoulder_msgs/msg/StabilityEstimate", fields)
+    assert rclpy_plain(deserialize_message(raw, StabilityEstimate)) == fields
+    assert codec.plain(codec.deserialize(raw, "shoulder_msgs/msg/StabilityEstimate")) == fields
+
+
+def test_missing_fields_take_defaults():
+    msg = codec.build("visualization_msgs/msg/Marker", {"ns": "x", "id": 3})
+    assert msg.ns == "x" and msg.id == 3
+    assert msg.text == "" and msg.frame_locked is False
+    assert isinstance(msg.points, list) and msg.points == []
+    assert msg.pose.orientation.w == 0.0
+    js = codec.build("sensor_msgs/msg/JointState", {})
+    assert js.position.dtype == np.float64 and js.position.size == 0
+
+
+@pytest.mark.parametrize("typename, fields, fragment", [
+    ("std_msgs/msg/Bool", {"data": True, "datum": 1}, "unknown field(s) datum"),
+    ("geometry_msgs/msg/Vector3", {"x": float("nan")}, "geometry_msgs/msg/Vector3.x must be finite"),
+    ("geometry_msgs/msg/Vector3", {"x": "1"}, "must be a number"),
+    ("std_msgs/msg/Bool", {"data": 1}, "must be a bool"),
+    ("std_msgs/msg/Header", {"stamp": {"sec": 1.5}}, "std_msgs/msg/Header.stamp.sec must be an integer"),
+    ("shoulder_msgs/msg/StabilityEstimate", {"humerothoracic_angles": [0.0, 1.0]}, "must have 3 elements"),
+    ("shoulder_msgs/msg/StabilityEstimate", {"contact_locus": 3}, "contact_locus must be a dict"),
+    ("shoulder_msgs/msg/StabilityEstimate", {"muscle_names": "AD"}, "muscle_names must be a list"),
+    ("no_msgs/msg/Nothing", {}, "unknown message type"),
+])
+def test_bad_fields_are_named(typename, fields, fragment):
+    with pytest.raises(codec.MessageBuildError) as info:
+        codec.build(typename, fields)
+    assert fragment in str(info.value)
+
+
+def test_ensure_type_loads_installed_msg_files(tmp_path, monkeypatch):
+    from rosbags.typesys import Stores, get_typestore
+
+    share = tmp_path / "share" / "demo_msgs" / "msg"
+    share.mkdir(parents=True)
+    (share / "Inner.msg").write_text("float64 value\n")
+    (share / "Outer.msg").write_text("std_msgs/Header header\ndemo_msgs/Inner[] items\n")
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))
+    store = get_typestore(Stores.ROS2_JAZZY)
+    assert codec.ensure_type("demo_msgs/msg/Outer", store)
+    raw = codec.serialize("demo_msgs/msg/Outer", {"items": [{"value": 2.5}]}, store)
+    assert codec.plain(codec.deserialize(raw, "demo_msgs/msg/Outer", store))["items"] == [{"value": 2.5}]
+    assert not codec.ensure_type("demo_msgs/msg/Absent", store)
+
+
+def test_type_hashes_match_the_ros_build():
+    """The type_description_hash written into bags equals the one ROS generates for each type,
+    so rosbag2 (ros2 bag play/info on a full install) sees the types it knows."""
+    import json
+    import sys
+    from pathlib import Path
+
+    store = codec.typestore()
+    types = set(outputs.TOPICS.values()) | {outputs.MARKERS_TYPE, outputs.DIAGNOSTICS_TYPE,
+                                             "sensor_msgs/msg/JointState", "std_msgs/msg/Float64"}
+    checked = 0
+    for typename in sorted(types):
+        pkg, _, name = typename.split("/")
+        description = Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.json"
+        assert description.is_file(), description
+        data = json.loads(description.read_text())
+        ros_hash = next(h["hash_string"] for h in data["type_hashes"] if h["type_name"] == typename)
+        assert store.hash_rihs01(typename) == ros_hash, typename
+        checked += 1
+    assert checked == len(types) >= 8

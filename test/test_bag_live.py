@@ -1,0 +1,297 @@
+"""``bag play`` and ``bag record`` over real DDS, and a replay into a live stability_node.
+
+Nothing is mocked: the node runs as a child process of this venv, the player and the recorder
+use rclpy with rmw_fastrtps_cpp, and the bags are read back with rosbags. The decisive test
+replays a bag into the live node and compares every StabilityEstimate it publishes with the one
+``bag process`` writes for the same messages.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from shoulder_ros.bag import ProcessOptions, codec, process_bag
+from shoulder_ros.bag.play import PlayOptions, play
+from shoulder_ros.cli import main as cli_main
+
+from msg_samples import full_estimate, plain
+from ros_support import child_env
+from test_bag_process import JS, MS, T0, WS, decoded, joint_state, read_bag, session, wrench, write_bag
+
+BIN = Path(sys.executable).parent
+
+
+def _close(a, b, rel=1e-9):
+    if isinstance(b, dict):
+        return a.keys() == b.keys() and all(_close(a[k], b[k], rel) for k in b)
+    if isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_close(x, y, rel) for x, y in zip(a, b))
+    if isinstance(b, float):
+        return math.isclose(a, b, rel_tol=rel, abs_tol=1e-12)
+    return a == b
+
+
+def _stop(proc, sig=signal.SIGINT, timeout=20):
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def test_replay_into_live_node_matches_bag_process(tmp_path, executor, spin_until):
+    """bag play -> stability_node (child process) -> /stability == bag process of the same bag."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from shoulder_msgs.msg import StabilityEstimate
+
+    # joint states at 100 Hz and an interaction wrench that changes every 0.5 s; each wrench is
+    # logged 40 ms before its stamp, so it reaches the node well before the samples that use it
+    records = [r for r in session(duration=2.0, extras=False)]
+    for k in range(4):
+        ns = T0 + 250 * MS + k * 500 * MS
+        records.append(("/interaction_wrench", WS, ns - 40 * MS, wrench(ns, (3.0 * (k + 1), -10.0, 2.0 * k))))
+    records.sort(key=lambda r: r[2])
+    bag = write_bag(tmp_path / "session", records)
+    n = sum(r[0] == "/joint_states" for r in records)
+
+    node_log = open(tmp_path / "node.log", "w+")  # a file, not a pipe: a chatty child never blocks
+    node_proc = subprocess.Popen([str(BIN / "stability_node")], env=child_env(), stdout=node_log,
+                                 stderr=subprocess.STDOUT, text=True)
+    try:
+        probe = rclpy.create_node("bag_replay_probe", context=executor.context)
+        executor.add_node(probe)
+        received = []
+        probe.create_subscription(StabilityEstimate, "/stability", received.append,
+                                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        assert spin_until(executor, lambda: probe.count_publishers("/stability") >= 1, 30.0), "node did not start"
+        play_log = open(tmp_path / "play.log", "w+")
+        player = subprocess.Popen([sys.executable, "-m", "shoulder_ros.cli", "bag", "play", str(bag),
+                                   "--wait-for", "/joint_states", "/interaction_wrench", "--delay", "0.5"],
+                                  env=child_env(), stdout=play_log, stderr=subprocess.STDOUT, text=True)
+        try:
+            spin_until(executor, lambda: len(received) >= n and player.poll() is not None, 90.0)
+            spin_until(executor, lambda: False, 0.3)  # anything still in flight
+        finally:
+            _stop(player)
+        play_log.seek(0)
+        play_err = play_log.read()
+        assert player.returncode == 0, play_err
+        assert f"/joint_states: {n}" in play_err and "/interaction_wrench: 4" in play_err
+    finally:
+        code = _stop(node_proc)
+        node_log.seek(0)
+        node_text = node_log.read()
+    assert code == 0, node_text
+
+    process_bag(bag, tmp_path / "processed")
+    offline = [e for _, e in decoded(tmp_path / "processed", "/stability")]
+    live = [plain(m) for m in received]
+    assert len(offline) == n
+    assert len(live) == n, f"the node published {len(live)} of {n} estimates\n{node_text}"
+    applied = 0
+    for k, (a, b) in enumerate(zip(live, offline)):
+        a.pop("compute_time"), b.pop("compute_time")
+        assert _close(a, b), f"sample {k} differs: " + ", ".join(key for key in b if not _close(a[key], b[key]))
+        applied += a["rotator_cuff"] != offline[0]["rotator_cuff"]
+    assert applied > n // 2  # the estimates change along the motion (a comparison of constants proves nothing)
+
+
+@pytest.fixture
+def probe(executor):
+    import rclpy
+
+    node = rclpy.create_node("bag_play_probe", context=executor.context)
+    executor.add_node(node)
+    return node
+
+
+def _play_in_thread(path, options, context):
+    result = {}
+
+    def run():
+        try:
+            result["summary"] = play(path, options, context=context, log=result.setdefault("log", []).append)
+        except BaseException as err:  # noqa: BLE001 - reported by the test
+            result["error"] = err
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread, result
+
+
+def _custom_type_bag(path, records):
+    """A bag with the given records plus a topic of a type no Python package provides."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
+    store = codec.typestore()
+    custom = get_typestore(Stores.ROS2_JAZZY)
+    custom.register(get_types_from_msg("float64 value\n", "nothere_msgs/msg/Thing"))
+    with Writer(path, version=9) as w:
+        conns = {}
+        for topic, typ, log_ns, fields in records:
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, typ, typestore=store)
+            w.write(conns[topic], log_ns, codec.serialize(typ, fields, store))
+        c = w.add_connection("/thing", "nothere_msgs/msg/Thing", typestore=custom)
+        w.write(c, T0 + 10 * MS, bytes(custom.serialize_cdr(custom.types["nothere_msgs/msg/Thing"](value=1.0),
+                                                           "nothere_msgs/msg/Thing")))
+    return path
+
+
+def test_play_republishes_recorded_bytes_with_clock(tmp_path, executor, probe, spin_until):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    records = [("/joint_states", JS, T0 + k * 20 * MS, joint_state(T0 + k * 20 * MS, (0.1, 0.01 * k, 0.0)))
+               for k in range(51)]
+    records += [("/notes", "std_msgs/msg/String", T0 + k * 300 * MS + 5, {"data": f"n{k}"}) for k in range(4)]
+    records.sort(key=lambda r: r[2])
+    bag = _custom_type_bag(tmp_path / "bag", records)
+    recorded = read_bag(bag)["/joint_states"]
+
+    arrivals, raw, notes, clock = [], [], [], []
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    probe.create_subscription(JointState, "/joint_states", lambda m: (raw.append(m), arrivals.append(time.monotonic())),
+                              qos, raw=True)
+    probe.create_subscription(String, "/notes", lambda m: notes.append(m.data), qos)
+    probe.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec * 10**9 + m.clock.nanosec), qos)
+
+    opts = PlayOptions(rate=2.0, clock=True, clock_hz=50.0, wait_for=("/joint_states", "/notes", "/clock"),
+                       delay_s=0.3)
+    thread, result = _play_in_thread(bag, opts, executor.context)
+    spin_until(executor, lambda: not thread.is_alive() and len(raw) >= 51 and len(notes) >= 4, 60.0)
+    spin_until(executor, lambda: False, 0.2)
+    assert "error" not in result, result.get("error")
+    summary = result["summary"]
+    assert [bytes(r) for r in raw] == [r for _, r in recorded]  # the bytes of the bag, in order
+    assert notes == ["n0", "n1", "n2", "n3"]
+    assert summary.published == {"/joint_states": 51, "/notes": 4}
+    assert "/thing" in summary.skipped and "cannot be imported" in summary.skipped["/thing"]
+    assert any("nothere_msgs/msg/Thing" in line for line in result["log"])
+    # paced: 1 s of bag time at rate 2 spreads over about 0.5 s (generous bounds on a shared machine)
+    span = arrivals[-1] - arrivals[0]
+    assert 0.2 < span < 3.0, span
+    # the clock follows bag time: never backwards within a pass, ends at the last message
+    assert clock and all(b >= a for a, b in zip(clock, clock[1:]))
+    assert clock[0] >= T0 and clock[-1] == max(r[2] for r in records) and summary.clock_messages == len(clock)
+
+
+def test_play_window_and_loop(tmp_path, executor, probe, spin_until):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    records = [("/joint_states", JS, T0 + k * 10 * MS, joint_state(T0 + k * 10 * MS, (0.0, 0.02 * k, 0.0)))
+               for k in range(100)]
+    bag = write_bag(tmp_path / "bag", records)
+    got = []
+    probe.create_subscription(JointState, "/replayed", lambda m: got.append(m.header.stamp.nanosec),
+                              QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    opts = PlayOptions(rate=4.0, start_s=0.5, duration_s=0.2, loop=True, max_loops=2,
+                       remap={"/joint_states": "/replayed"}, wait_for=("/replayed",), delay_s=0.2)
+    thread, result = _play_in_thread(bag, opts, executor.context)
+    spin_until(executor, lambda: not thread.is_alive() and len(got) >= 40, 60.0)
+    assert "error" not in result, result.get("error")
+    window = [(T0 + k * 10 * MS) % 10**9 for k in range(50, 70)]  # log times in [0.5 s, 0.7 s)
+    assert got == window + window
+    assert result["summary"].passes == 2 and result["summary"].published == {"/replayed": 40}
+
+
+def test_play_and_record_command_errors(tmp_path, capsys):
+    def run(*argv):
+        code = cli_main(["bag", *map(str, argv)])
+        return code, capsys.readouterr().err
+
+    code, err = run("play", tmp_path / "missing")
+    assert code == 1 and "does not exist" in err
+    code, err = run("play", tmp_path / "missing", "--rate", "0")
+    assert code == 2 and "rate (--rate) must be a number in (0, 1000]" in err
+    code, err = run("play", tmp_path / "missing", "--remap", "a=b")
+    assert code == 2 and "--remap expects FROM:=TO" in err
+    bag = write_bag(tmp_path / "bag", session(duration=0.2, extras=False))
+    code, err = run("play", bag, "--start", "5")
+    assert code == 1 and "start offset 5 s is past the end" in err
+    code, err = run("play", bag, "--topics", "/other")
+    assert code == 1 and "nothing to play" in err
+    code, err = run("record", bag, "--topics", "/joint_states")
+    assert code == 1 and "exists already" in err
+    code, err = run("record", tmp_path / "new", "--topics", "no good")
+    assert code == 2 and "must be a ROS topic name" in err
+    assert not (tmp_path / "new").exists()
+
+
+@pytest.mark.parametrize("storage, sig", [("mcap", signal.SIGINT), ("sqlite3", signal.SIGTERM)])
+def test_record_live_topics_into_a_valid_bag(tmp_path, executor, probe, spin_until, storage, sig):
+    from rclpy.duration import Duration
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from shoulder_msgs.msg import StabilityEstimate
+
+    out = tmp_path / "recorded"
+    rec_log = open(tmp_path / "record.log", "w+")
+    rec = subprocess.Popen([sys.executable, "-m", "shoulder_ros.cli", "bag", "record", str(out), "--topics",
+                            "/joint_states", "/stability", "--storage", storage],
+                           env=child_env(), stdout=rec_log, stderr=subprocess.STDOUT, text=True)
+    try:
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        js_pub = probe.create_publisher(JointState, "/joint_states", qos)
+        est_pub = probe.create_publisher(StabilityEstimate, "/stability", qos)
+        assert spin_until(executor, lambda: js_pub.get_subscription_count() >= 1
+                          and est_pub.get_subscription_count() >= 1, 30.0), "recorder did not subscribe"
+        sent = []
+        for k in range(50):
+            m = JointState()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(T0 + (k + 1) * 10 * MS, 10**9)
+            m.name = list(("humerothoracic_plane_of_elevation", "humerothoracic_elevation",
+                           "humerothoracic_axial_rotation"))
+            m.position = [0.1, 0.02 * k, -0.05]
+            js_pub.publish(m)
+            sent.append(plain(m))
+            time.sleep(0.002)
+        est = full_estimate()
+        for _ in range(3):
+            est_pub.publish(est)
+        assert js_pub.wait_for_all_acked(Duration(seconds=10)) and est_pub.wait_for_all_acked(Duration(seconds=10))
+        spin_until(executor, lambda: False, 0.5)
+        rec.send_signal(sig)
+        rec.wait(timeout=30)
+    finally:
+        _stop(rec)
+    rec_log.seek(0)
+    err = rec_log.read()
+    assert rec.returncode == 0, err
+    assert "subscribed to /joint_states (sensor_msgs/msg/JointState)" in err
+    assert "/joint_states: 50 (sensor_msgs/msg/JointState)" in err
+
+    got = read_bag(out)
+    assert len(got["/joint_states"]) == 50 and len(got["/stability"]) == 3
+    back = [codec.plain(codec.deserialize(raw, JS)) for _, raw in got["/joint_states"]]
+    assert back == sent
+    est_back = codec.plain(codec.deserialize(got["/stability"][0][1], "shoulder_msgs/msg/StabilityEstimate"))
+    assert est_back == plain(est)
+    times = [t for t, _ in got["/joint_states"]]
+    assert times == sorted(times) and abs(times[0] - time.time_ns()) < 120 * 10**9  # receive times (now)
+    from rosbags.interfaces import QosReliability
+    from rosbags.rosbag2 import Reader
+
+    with Reader(out) as r:
+        conn = next(c for c in r.connections if c.topic == "/joint_states")
+        assert conn.ext.offered_qos_profiles[0].reliability == QosReliability.RELIABLE
+        assert "float64[] position" in conn.msgdef.data
+    # a recorded bag is a bag like any other
+    summary = process_bag(out, tmp_path / "processed", ProcessOptions())
+    assert summary.processed == 50 and summary.renamed == {"/stability": "/recorded/stability"}
