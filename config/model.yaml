@@ -21,6 +21,7 @@ loads:
 stability:
   threshold_deg: 0.0               # anterior margin below which the state is unstable
   hysteresis_deg: 2.0              # margin above the threshold needed to return to stable
+  min_compression_bw: 0.02         # a contact force pressing the head in by less (arm hanging) is no valid estimate
 differentiation:
   cutoff_hz: 10.0                  # bandwidth of the rate estimator
   max_gap_s: 0.25                  # a longer gap between stamps restarts the estimator

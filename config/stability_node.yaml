@@ -41,6 +41,7 @@
     # -- changeable at run time (ros2 param set) --
     # threshold_deg: 0.0             # anterior margin below which the state is unstable
     # hysteresis_deg: 2.0            # margin above the threshold needed to return to stable
+    # min_compression_bw: 0.02       # joint compression [body weights] below which there is no valid estimate
     # hand_load_kg: 0.0              # until a hand_load message arrives
     # wrench_point: [0.0, -0.618698, 0.0]   # humerus frame [m]; default: centre of mass of the hand
     load_timeout_s: 0.5              # hand_load / interaction_wrench older than this lapse to zero

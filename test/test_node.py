@@ -113,9 +113,9 @@ def test_a_burst_is_queued_not_dropped(executor, ros_context, spin_until):
 
 
 def test_anterior_instability_flag_follows_the_hysteresis(executor, ros_context, spin_until):
-    thr, hyst = 0.0, 10.0
+    thr, hyst = -14.0, 5.0
     n = 120
-    q = sweep(n, 15.0, 45.0)  # the anterior margin goes from about +30 deg to -16 deg and back
+    q = sweep(n, 25.0, 75.0)  # the anterior margin goes from about -2 deg to -24 deg and back
     samples = [(T0_NS + k * 20 * MS, q[k], None, None) for k in range(n)]
     node, _, pub, col = start(executor, ros_context, spin_until, {'threshold_deg': thr, 'hysteresis_deg': hyst})
     publish_all(pub, samples)

@@ -57,7 +57,7 @@ def test_every_parameter_is_declared_with_its_description_range_and_mode(ros_con
                 assert node.get_parameter(spec.name).value == spec.default or \
                     list(node.get_parameter(spec.name).value) == spec.default
         # model parameters show the values in use
-        s = node.model.settings
+        s = node.settings
         for spec in PARAMS:
             if spec.setting:
                 v = node.get_parameter(spec.name).value
@@ -173,7 +173,7 @@ def test_runtime_changes_take_effect(executor, ros_context, spin_until):
     assert _state_of_static_pose(executor, spin_until, pub, col, q, 3).state == 2
     assert node.set_parameters([Parameter('threshold_deg', value=margin - 1.0)])[0].successful
     assert _state_of_static_pose(executor, spin_until, pub, col, q, 6).state == 1
-    assert node.model.settings.threshold_deg == margin - 1.0 and node.model.settings.hysteresis_deg == 0.5
+    assert node.settings.threshold_deg == margin - 1.0 and node.settings.hysteresis_deg == 0.5
     # the default hand load (no hand_load topic)
     assert node.set_parameters([Parameter('hand_load_kg', value=2.5)])[0].successful
     assert _state_of_static_pose(executor, spin_until, pub, col, q, 9).hand_load == 2.5
@@ -215,7 +215,7 @@ def test_invalid_runtime_changes_are_refused_with_a_reason_and_change_nothing(ro
     node = make_node(ros_context)
     try:
         before = {p.name: node.get_parameter(p.name).value for p in PARAMS}
-        settings, point, timeout = node.model.settings, node.stream.wrench_point.copy(), node.stream.aux_timeout_ns
+        settings, point, timeout = node.settings, node.stream.wrench_point.copy(), node.stream.aux_timeout_ns
         for name, value, reason in INVALID:
             (res,) = node.set_parameters([Parameter(name, value=value)])
             assert not res.successful, (name, value)
@@ -227,7 +227,7 @@ def test_invalid_runtime_changes_are_refused_with_a_reason_and_change_nothing(ro
         after = {p.name: node.get_parameter(p.name).value for p in PARAMS}
         for name in before:
             assert np.array_equal(np.asarray(after[name], dtype=object), np.asarray(before[name], dtype=object)), name
-        assert node.model.settings == settings
+        assert node.settings == settings
         np.testing.assert_array_equal(node.stream.wrench_point, point)
         assert node.stream.aux_timeout_ns == timeout
     finally:
@@ -245,7 +245,7 @@ def test_parameter_service_refuses_and_accepts_like_ros2_param_set(executor, ros
     assert spin_until(executor, future.done, 10.0)
     bad, good = future.result().results
     assert not bad.successful and 'hysteresis_deg' in bad.reason and good.successful
-    assert node.model.settings.threshold_deg == 4.0 and node.model.settings.hysteresis_deg == 2.0
+    assert node.settings.threshold_deg == 4.0 and node.settings.hysteresis_deg == 2.0
     future = client.describe_parameters(['marker_rate_hz'])
     assert spin_until(executor, future.done, 10.0)
     (d,) = future.result().descriptors
@@ -280,14 +280,14 @@ def test_model_parameters_reach_the_model(executor, ros_context, spin_until):
     params = {'side': 'left', 'sex': 'female', 'body_mass_kg': 62.0, 'gravity_direction': [-1.0, 0.0, 0.0],
               'cutoff_hz': 6.0, 'threshold_deg': 3.0}
     node, _, pub, col = start(executor, ros_context, spin_until, params)
-    s = node.model.settings
+    s = node.settings
     assert (s.side, s.sex, s.body_mass_kg, s.gravity_direction, s.cutoff_hz, s.threshold_deg) == \
         ('left', 'female', 62.0, (-1.0, 0.0, 0.0), 6.0, 3.0)
     # a dependent value shows what is used: the arm length of the female tables
     female = ShoulderModel.from_config(sex='female').settings.arm_length_m
     assert node.get_parameter('arm_length_m').value == female == s.arm_length_m
     assert female != ShoulderModel.from_config().settings.arm_length_m
-    assert node.model.settings == model_from_parameters(params).settings
+    assert node.settings == model_from_parameters(params).settings
     # and the outputs are the core's for the same parameters (supine: gravity along -X)
     q = np.radians([[10.0, 40.0 + k, -10.0] for k in range(8)])
     samples = [(T0_NS + k * 10 * MS, q[k], None, None) for k in range(8)]

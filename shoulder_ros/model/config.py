@@ -20,6 +20,7 @@ gravity_direction   gravity.direction    gravity direction in the thorax frame (
 gravity_mps2        gravity.acceleration_mps2  magnitude [m/s^2]
 hand_load_kg        loads.hand_load_kg   mass held in the hand [kg]
 threshold_deg       stability.threshold_deg   anterior margin below which the state is UNSTABLE
+min_compression_bw  stability.min_compression_bw  compression below which there is no valid estimate
 hysteresis_deg      stability.hysteresis_deg  margin above threshold needed to return to STABLE
 cutoff_hz           differentiation.cutoff_hz  rate estimator bandwidth [Hz]
 max_gap_s           differentiation.max_gap_s  a longer stamp gap restarts the estimator [s]
@@ -97,6 +98,7 @@ class Settings:
     gravity_mps2: float = 9.80665
     hand_load_kg: float = 0.0
     threshold_deg: float = 0.0
+    min_compression_bw: float = 0.02
     hysteresis_deg: float = 2.0
     cutoff_hz: float = 10.0
     max_gap_s: float = 0.25
@@ -131,6 +133,8 @@ class Settings:
         out["gravity_mps2"] = as_float(self.gravity_mps2, "gravity_mps2", source=s, minimum=0.0, maximum=100.0)
         out["hand_load_kg"] = as_float(self.hand_load_kg, "hand_load_kg", source=s, minimum=0.0, maximum=200.0)
         out["threshold_deg"] = as_float(self.threshold_deg, "threshold_deg", source=s, minimum=-90.0, maximum=90.0)
+        out["min_compression_bw"] = as_float(self.min_compression_bw, "min_compression_bw", source=s, minimum=0.0,
+                                             maximum=10.0)
         out["hysteresis_deg"] = as_float(self.hysteresis_deg, "hysteresis_deg", source=s, minimum=0.0, maximum=45.0)
         out["cutoff_hz"] = as_float(self.cutoff_hz, "cutoff_hz", source=s, minimum=0.0, maximum=1000.0, strict_min=True)
         out["max_gap_s"] = as_float(self.max_gap_s, "max_gap_s", source=s, minimum=0.0, maximum=60.0, strict_min=True)
@@ -174,6 +178,7 @@ _FILE_KEYS = {
     ("gravity", "acceleration_mps2"): "gravity_mps2",
     ("loads", "hand_load_kg"): "hand_load_kg",
     ("stability", "threshold_deg"): "threshold_deg",
+    ("stability", "min_compression_bw"): "min_compression_bw",
     ("stability", "hysteresis_deg"): "hysteresis_deg",
     ("differentiation", "cutoff_hz"): "cutoff_hz",
     ("differentiation", "max_gap_s"): "max_gap_s",

@@ -157,6 +157,7 @@ class ShoulderModel:
             anatomy.arm.body_mass * 9.80665
         self._solver = LoadSharingSolver(len(MUSCLE_NAMES))
         self._G = region_polygon(self._bsa, settings.region_sides)
+        self._min_compression = settings.min_compression_bw * self._body_weight
         self._tan_bsa = tuple(math.tan(self._bsa[k]) for k in ("anterior", "posterior", "superior", "inferior"))
         self._region = RegionLoadSharing(len(MUSCLE_NAMES), settings.region_sides, settings.penalty_weight)
         self._mode = settings.load_sharing_mode
@@ -227,6 +228,10 @@ class ShoulderModel:
         return ShoulderModel(self.anatomy, s)
 
     # -- helpers for streams ---------------------------------------------------------------
+    def reset_warm_start(self):
+        """Forget the load-sharing warm start (results then equal those of a new model exactly)."""
+        self._solver.reset()
+
     def make_differentiator(self) -> RotationDifferentiator:
         return RotationDifferentiator(self.settings.cutoff_hz, self.settings.max_gap_s)
 
@@ -510,7 +515,8 @@ class ShoulderModel:
         t_ap = f_g[0] / (depth * m.where(f_g[0] >= 0.0, self._tan_bsa[0], self._tan_bsa[1]))
         t_si = f_g[1] / (depth * m.where(f_g[1] >= 0.0, self._tan_bsa[2], self._tan_bsa[3]))
         inside = (t_ap * t_ap + t_si * t_si <= 1.0) & cv
-        valid = ((status[:, None] if batch else status) <= SolveStatus.BOUNDED) & cv
+        # a valid estimate: balanced, and the head pressed into the glenoid (not merely hanging from it)
+        valid = ((status[:, None] if batch else status) <= SolveStatus.BOUNDED) & cv & (-f_g[2] >= self._min_compression)
         feas_c = feas[:, None] if batch else feas
         unstable = margin < self.settings.threshold
         if self._mode == "constrained":  # the force is kept inside when possible: infeasibility is the alarm

@@ -107,6 +107,11 @@ class LoadSharingSolver:
         self._box_sense = np.zeros(n, dtype=np.int32)
         self._range_sense = np.zeros(n + 3, dtype=np.int32)
 
+    def reset(self):
+        """Forget the warm start: the active set and OSQP's iterates."""
+        self._active = None
+        self._qp.warm_start(x=np.zeros(self.n), y=np.zeros(3 + self.n))
+
     # -- helpers -----------------------------------------------------------------------------
     @staticmethod
     def closed_form(A, D):

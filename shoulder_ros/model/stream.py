@@ -173,18 +173,15 @@ class StabilityStream:
         names = tuple(joint_names)
         if len(names) != 3 or len(set(names)) != 3 or not all(isinstance(n, str) and n for n in names):
             raise ValueError(f"joint_names must be three distinct non-empty names, got {joint_names!r}")
-        if not (math.isfinite(aux_timeout_s) and aux_timeout_s > 0):
-            raise ValueError(f"aux_timeout_s must be a positive number of seconds, got {aux_timeout_s!r}")
+
         if not (math.isfinite(gap_factor) and gap_factor > 1.0):
             raise ValueError(f"gap_factor must be > 1, got {gap_factor!r}")
         self.model = model
         self.joint_names = names
-        self.aux_timeout_ns = int(round(aux_timeout_s * 1e9))
+        self.set_aux_timeout(aux_timeout_s)
         self.wrench_frame = wrench_frame
-        p = model.default_external_point if wrench_point is None else np.asarray(wrench_point, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"wrench_point must be three finite numbers [m], got {wrench_point!r}")
-        self.wrench_point = p
+        self.set_wrench_point(model.default_external_point if wrench_point is None else wrench_point)
+        self.set_default_hand_load(model.settings.hand_load_kg)
         self.gap_factor = float(gap_factor)
         self._dif = model.make_differentiator()
         self._monitor = model.make_monitor()
@@ -206,8 +203,32 @@ class StabilityStream:
         self._monitor.threshold = float(threshold_rad)
         self._monitor.hysteresis = float(hysteresis_rad)
 
+    def set_default_hand_load(self, kg: float):
+        """Mass [kg] held in the hand while no hand-load value has been received."""
+        if not (math.isfinite(kg) and 0.0 <= kg <= 200.0):
+            raise ValueError(f"default hand load must be a number of kg in [0, 200], got {kg!r}")
+        self.default_hand_load_kg = float(kg)
+
+    def set_aux_timeout(self, seconds: float):
+        """Age [s] after which a hand load or interaction wrench lapses to zero."""
+        if not (math.isfinite(seconds) and seconds > 0):
+            raise ValueError(f"aux_timeout_s must be a positive number of seconds, got {seconds!r}")
+        self.aux_timeout_ns = int(round(seconds * 1e9))
+
+    def set_wrench_point(self, point):
+        """Point of application of the interaction force, humerus frame [m]."""
+        p = np.asarray(point, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)) or np.abs(p).max() > 10.0:
+            raise ValueError(f"wrench_point must be three finite numbers within 10 m, got {point!r}")
+        self.wrench_point = p
+
     def reset(self):
-        """Clear the rate estimator, the hysteresis, the auxiliary inputs and all counters."""
+        """Clear the rate estimator, the hysteresis, the auxiliary inputs and all counters.
+
+        The model's load-sharing warm start is cleared too, so a reset stream gives exactly the
+        results of a new one.
+        """
+        self.model.reset_warm_start()
         self._dif.reset()
         self._monitor.reset()
         self._hand.clear()
@@ -331,7 +352,7 @@ class StabilityStream:
             hand, lapsed = self._hand.at(stamp_ns, self.aux_timeout_ns)
             st.hand_load_lapsed += int(lapsed)
             if hand is None:  # nothing received yet: the configured load; timed out: zero
-                hand = 0.0 if lapsed else self.model.settings.hand_load_kg
+                hand = 0.0 if lapsed else self.default_hand_load_kg
             wrench, wlapsed = self._wrench.at(stamp_ns, self.aux_timeout_ns)
             st.wrench_lapsed += int(wlapsed)
             if wrench is None:

@@ -128,6 +128,9 @@ PARAMS: tuple[ParamSpec, ...] = (
        'unstable.', read_only=False, range_=(-90.0, 90.0), setting='threshold_deg', unit='deg'),
     _p('hysteresis_deg', DOUBLE, None, 'Margin above the threshold needed to return to stable.',
        read_only=False, range_=(0.0, 45.0), setting='hysteresis_deg', unit='deg'),
+    _p('min_compression_bw', DOUBLE, None, 'Compression of the joint (contact force into the glenoid, in '
+       'body weights) below which there is no valid estimate (state unknown), e.g. the arm hanging.',
+       read_only=True, range_=(0.0, 10.0), setting='min_compression_bw', unit='BW'),
     _p('hand_load_kg', DOUBLE, None, 'Mass held in the hand until a hand_load message arrives.',
        read_only=False, range_=(0.0, 200.0), setting='hand_load_kg', unit='kg'),
     _p('load_timeout_s', DOUBLE, 0.5, 'A hand_load or interaction_wrench value older than this (at a '

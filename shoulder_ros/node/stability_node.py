@@ -105,6 +105,7 @@ class StabilityNode(Node):
         self._build_model()
         self._frame_id = self._declared['frame_id']
         self._mode = self._model.settings.load_sharing_mode
+        self._runtime_settings = self._model.settings  # plus the run-time changes
         self._marker_period_ns = self._period_ns(self._declared['marker_rate_hz'])
         self._stale_timeout_ns = int(round(self._declared['stale_timeout_s'] * 1e9))
         self._published = 0
@@ -208,6 +209,11 @@ class StabilityNode(Node):
         return self._model
 
     @property
+    def settings(self):
+        """The model settings in force, with the run-time parameter changes."""
+        return self._runtime_settings
+
+    @property
     def stream(self) -> StabilityStream:
         return self._stream
 
@@ -230,7 +236,7 @@ class StabilityNode(Node):
                 else:
                     check_value(p.name, p.value)
             if settings:
-                self._model.settings.with_overrides(source='parameter', **settings)
+                self._runtime_settings.with_overrides(source='parameter', **settings)
         except (ConfigError, ValueError, TypeError) as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
@@ -246,19 +252,20 @@ class StabilityNode(Node):
             if spec.setting is not None:
                 settings[spec.setting] = value
             elif p.name == 'load_timeout_s':
-                self._stream.aux_timeout_ns = int(round(value * 1e9))
+                self._stream.set_aux_timeout(value)
             elif p.name == 'wrench_point':
-                self._stream.wrench_point = np.asarray(check_value('wrench_point', value), dtype=float)
+                self._stream.set_wrench_point(check_value('wrench_point', value))
             elif p.name == 'marker_rate_hz':
                 self._marker_period_ns = self._period_ns(value)
             elif p.name == 'stale_timeout_s':
                 self._stale_timeout_ns = int(round(value * 1e9))
         if settings:
-            # Only threshold_deg, hysteresis_deg and hand_load_kg change at run time: they are
-            # read per sample from the settings (hand load) and the stream's monitor.
-            new = self._model.settings.with_overrides(source='parameter', **settings)
-            self._model.settings = new
+            # Only threshold_deg, hysteresis_deg and hand_load_kg change at run time: the stream
+            # holds the hysteresis monitor and the default hand load. The model itself is immutable.
+            new = self._runtime_settings.with_overrides(source='parameter', **settings)
             self._stream.set_threshold(new.threshold, new.hysteresis)
+            self._stream.set_default_hand_load(new.hand_load_kg)
+            self._runtime_settings = new
         self.get_logger().info('parameters changed: ' + ', '.join(f'{p.name}={p.value!r}' for p in params))
 
     # -- inputs -----------------------------------------------------------------------------
@@ -386,7 +393,7 @@ class StabilityNode(Node):
                                  else f'{(mono - self._last_input_ns) * 1e-9:.3f}'),
             'hand_load_received': self._aux_received['hand_load'],
             'interaction_wrench_received': self._aux_received['interaction_wrench'],
-            'hand_load_default_kg': f'{self._model.settings.hand_load_kg:g}',
+            'hand_load_default_kg': f'{self._stream.default_hand_load_kg:g}',
         }
         return outputs.diagnostic_array(
             st, self._now_ns(), name=f'{self.get_fully_qualified_name()}: glenohumeral stability', stale=stale,
