@@ -524,25 +524,28 @@ class ShoulderModel:
         state = m.where(valid, m.where(unstable, int(StabilityState.UNSTABLE), int(StabilityState.STABLE)),
                         int(StabilityState.UNKNOWN))
         gh = yxy_rows(R_sh, m)
+        vectors = (gh, w, al, D, f_g, cuff_f, cuff_m, delt_f, delt_m, (cx, cy), (rx, ry), (dx, dy))
         if batch:
-            v3 = np.hstack
+            v = [np.hstack(x) for x in vectors]
             sc = lambda x: np.asarray(x)[:, 0] if np.ndim(x) == 2 else np.asarray(x)  # noqa: E731
-            xy = lambda a, b: np.hstack([a, b])  # noqa: E731
-        else:
-            v3 = np.array
+        else:  # one array for all the vectors of the sample, the fields are views of it
+            flat = np.array([c for x in vectors for c in x])
+            v, i = [], 0
+            for x in vectors:
+                v.append(flat[i:i + len(x)])
+                i += len(x)
             sc = lambda x: x  # noqa: E731
-            xy = lambda a, b: np.array([a, b])  # noqa: E731
         return Result(
-            humerothoracic=q_ht, glenohumeral=v3(gh), omega=v3(w), alpha=v3(al), hand_load_kg=sc(hl),
-            required_moment=v3(D), muscle_forces=forces, muscle_stresses=forces / self._pcsa, activations=act,
+            humerothoracic=q_ht, glenohumeral=v[0], omega=v[1], alpha=v[2], hand_load_kg=sc(hl),
+            required_moment=v[3], muscle_forces=forces, muscle_stresses=forces / self._pcsa, activations=act,
             muscle_lengths=length, muscle_wrapped=wrapped, muscle_directions=dirs_g,
             muscle_anterior_angles=m_ap, muscle_superior_angles=m_si, status=status, moment_residual=resid,
-            saturated=(act >= 1.0 - 1e-9).any(axis=-1), qp_solves=qps, contact_force=v3(f_g),
+            saturated=(act >= 1.0 - 1e-9).any(axis=-1), qp_solves=qps, contact_force=v[4],
             contact_force_magnitude=sc(mag), contact_force_bw=sc(mag / self._body_weight), contact_locus_valid=sc(cv),
-            contact_locus=xy(cx, cy), anterior_angle=sc(ap), superior_angle=sc(si), anterior_margin=sc(margin),
-            inside_region=sc(inside), rotator_cuff_force=v3(cuff_f), rotator_cuff_moment=v3(cuff_m),
-            rotator_cuff_locus_valid=sc(rv), rotator_cuff_locus=xy(rx, ry), deltoid_force=v3(delt_f),
-            deltoid_moment=v3(delt_m), deltoid_locus_valid=sc(dv), deltoid_locus=xy(dx, dy),
+            contact_locus=v[9], anterior_angle=sc(ap), superior_angle=sc(si), anterior_margin=sc(margin),
+            inside_region=sc(inside), rotator_cuff_force=v[5], rotator_cuff_moment=v[6],
+            rotator_cuff_locus_valid=sc(rv), rotator_cuff_locus=v[10], deltoid_force=v[7],
+            deltoid_moment=v[8], deltoid_locus_valid=sc(dv), deltoid_locus=v[11],
             stability_demand=sc(demand[0]), stability_demand_cuff=sc(demand[1]), stability_demand_deltoid=sc(demand[2]),
             stability_feasible=sc(feas_c), valid=sc(valid),
             state=sc(state), compute_time=0.0)
