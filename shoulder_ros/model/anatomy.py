@@ -32,12 +32,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-import yaml
 
-from .validation import AnatomyError, as_choice, as_float, as_rotation, as_vector, require
+from .validation import AnatomyError, as_choice, as_float, as_rotation, as_vector, read_yaml, require
 
 __all__ = [
     "MUSCLE_NAMES",
@@ -315,15 +313,7 @@ def anatomy_from_dict(data: dict, *, source: str | None = None, side: str | None
 
 def load_anatomy(path, **overrides) -> Anatomy:
     """Load and validate an anatomy YAML file (see :func:`anatomy_from_dict` for overrides)."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise AnatomyError(f"cannot read anatomy file {path}: {err.strerror or err}") from err
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise AnatomyError(f"anatomy file {path} is not valid YAML: {err}") from err
+    data = read_yaml(path, "anatomy file", AnatomyError)
     return anatomy_from_dict(data, source=str(path), **overrides)
 
 

@@ -47,9 +47,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from .validation import ConfigError, as_bool, as_choice, as_float, as_vector
+from .validation import ConfigError, as_bool, as_choice, as_float, as_vector, read_yaml
 
 __all__ = ["Settings", "load_model_file", "DEFAULT_MODEL_FILE", "config_dir", "LOAD_SHARING_MODES"]
 
@@ -189,15 +188,14 @@ _FILE_KEYS = {
 }
 
 
-def load_model_file(path) -> tuple[Settings, Path | dict]:
-    """Parse a model file: (settings, anatomy path or inline anatomy mapping)."""
+def load_model_file(path, data=None) -> tuple[Settings, Path | dict]:
+    """Parse a model file: (settings, anatomy path or inline anatomy mapping).
+
+    ``data``: the file's parsed content when the caller has read it already.
+    """
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise ConfigError(f"cannot read model file {path}: {err.strerror or err}") from err
-    except yaml.YAMLError as err:
-        raise ConfigError(f"model file {path} is not valid YAML: {err}") from err
+    if data is None:
+        data = read_yaml(path, "model file")
     src = str(path)
     if not isinstance(data, dict):
         raise ConfigError(f"model file {path} must hold a mapping, got {type(data).__name__}")

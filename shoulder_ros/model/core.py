@@ -16,19 +16,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from .anatomy import SCHEMA as ANATOMY_SCHEMA
-from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, anatomy_from_dict, load_anatomy
+from .anatomy import MUSCLE_NAMES, Anatomy, anatomy_from_dict, load_anatomy
 from .config import DEFAULT_MODEL_FILE, Settings, load_model_file
 from .differentiation import RotationDifferentiator, zero_phase_rates
-from .dynamics import contact_force, mass_properties, required_moment
+from .dynamics import force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm
 from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus
 from .rotations import angular_velocity_from_yxy, matrix_from_yxy, partial_velocities, yxy_from_matrix, yxy_rows
 from .stability import MIN_FORCE, StabilityMonitor, StabilityState, region_polygon
-from .validation import ConfigError
-from .vec3 import ARRAY, FLOAT, add, cross, mtm, mtv, mv, norm, rows, scale, sub
+from .validation import ConfigError, read_yaml
+from .vec3 import ARRAY, FLOAT, add, mtm, mtv, mv, norm, rows
 from .wrapping import MusclePaths, muscle_paths, path_components
 
 __all__ = ["ShoulderModel", "Result"]
@@ -171,13 +170,6 @@ class ShoulderModel:
         self._insertion_c = tuple(np.ascontiguousarray(self._insertions[:, k]) for k in range(3))
         self._centre_c = f(anatomy.head_centre)
         self._g_c = f(self._g_thorax)
-        arm = anatomy.arm
-        self._arm_mass = float(arm.mass)
-        self._arm_com = f(arm.com)
-        self._hand_point = f(arm.hand_point)
-        self._arm_I = rows(arm.inertia, False)
-        p = np.asarray(arm.hand_point, float)
-        self._hand_P = rows(np.dot(p, p) * np.eye(3) - np.outer(p, p), False)
         self._pcsa = anatomy.pcsa
         self._origin_rows = [tuple(o) for o in self._origins.tolist()]
         self._insertion_rows = [tuple(i) for i in self._insertions.tolist()]
@@ -193,17 +185,12 @@ class ShoulderModel:
         ``body_mass_kg=80, side="left", hand_load_kg=2.0, max_stress=6e5``.
         """
         path = Path(DEFAULT_MODEL_FILE() if path is None else path)
-        try:
-            head = yaml.safe_load(path.read_text())
-        except OSError as err:
-            raise ConfigError(f"cannot read config file {path}: {err.strerror or err}") from err
-        except yaml.YAMLError as err:
-            raise ConfigError(f"config file {path} is not valid YAML: {err}") from err
+        head = read_yaml(path, "config file")
         if isinstance(head, dict) and (head.get("schema") == ANATOMY_SCHEMA or "humeral_head" in head):
             # an anatomy file on its own: default settings
             settings, anatomy_ref = Settings(side=head.get("side", "right")).validated(str(path)), path
         else:
-            settings, anatomy_ref = load_model_file(path)
+            settings, anatomy_ref = load_model_file(path, head)
         settings = settings.with_overrides(source="overrides", **overrides)
         kw = dict(side=settings.side, max_stress=settings.max_stress, geometry_scale=settings.geometry_scale,
                   head_radius=settings.head_radius_m, sex=settings.sex, body_mass=settings.body_mass_kg,
@@ -429,16 +416,9 @@ class ShoulderModel:
             A = [[mj[k] * fj for mj, fj in zip(mom, self._fmax_list)] for k in range(3)]
         # inverse dynamics (humerus frame)
         g = mtv(R_th, self._g_c)
-        mass, com, I = self._mass_properties(hl, batch)
-        D = sub(add(mv(I, al), cross(w, mv(I, w))), cross(com, scale(g, mass)))
-        if F_e is not None:
-            D = sub(D, cross(p_e, F_e))
-        if M_e is not None:
-            D = sub(D, M_e)
-        # force on the glenoid not carried by the muscles: gravity, inertia, external force
-        f0 = scale(sub(g, add(cross(al, com), cross(w, cross(w, com)))), mass)
-        if F_e is not None:
-            f0 = add(f0, F_e)
+        mp = self._mass_properties(hl, batch)
+        D = required_moment(mp, w, al, g, F_e, M_e, p_e)
+        f0 = force_offset(mp, w, al, g, F_e)  # the contact force not carried by the muscles
         # load sharing, then the resultants (glenoid frame)
         CUFF, DELT = slice(3, 6), slice(0, 3)
         if batch:
@@ -590,15 +570,12 @@ class ShoulderModel:
         return chosen.a, feasible, demand, float(math.sqrt(r @ r)), solves
 
     def _mass_properties(self, hl, batch):
-        """(mass, centre of mass, inertia about the joint centre) of the arm with a load ``hl`` in the hand."""
-        if not batch and hl == self._mp_cache[0]:
-            return self._mp_cache[1]
-        mass = self._arm_mass + hl
-        com = scale(add(scale(self._arm_com, self._arm_mass), scale(self._hand_point, hl)), 1.0 / mass)
-        I = tuple(tuple(self._arm_I[i][j] + hl * self._hand_P[i][j] for j in range(3)) for i in range(3))
-        if not batch:
-            self._mp_cache = (hl, (mass, com, I))
-        return mass, com, I
+        """Mass properties of the arm with a load ``hl`` in the hand (cached for a stream's repeated load)."""
+        if batch:
+            return mass_properties(self.anatomy.arm, hl)
+        if hl != self._mp_cache[0]:
+            self._mp_cache = (hl, mass_properties(self.anatomy.arm, hl))
+        return self._mp_cache[1]
 
     def _share(self, A, D):
         n = A.shape[0]

@@ -10,11 +10,12 @@ robot's cuff), Euler's equation about the fixed point O gives the moment the mus
 
 and Newton's equation gives the force of the humerus on the glenoid (the reaction's opposite):
 
-    F_contact = sum_j F_j n_j + m g + F_e - m a_c,   a_c = alpha x r_c + omega x (omega x r_c).
+    F_contact = sum_j F_j n_j + f0,   f0 = m (g - a_c) + F_e,   a_c = alpha x r_c + omega x (omega x r_c).
 
 The moment balance in three components is equivalent to the paper's Lagrange form (Eq. 5)
 wherever its partial-velocity matrix is invertible, and has no singularity at 0 or 180 degrees
-of elevation. Functions are vectorised over leading dimensions.
+of elevation. Vectors are in the component form of :mod:`.vec3` (tuples of floats for one
+sample, of arrays for many), so the same functions serve both paths.
 """
 
 from __future__ import annotations
@@ -23,51 +24,53 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["MassProperties", "mass_properties", "required_moment", "contact_force"]
+from .vec3 import add, cross, mv, rows, scale, sub
+
+__all__ = ["MassProperties", "mass_properties", "required_moment", "force_offset"]
 
 
 @dataclass(frozen=True)
 class MassProperties:
-    """Mass properties, possibly per sample: mass (...), com (..., 3), inertia (..., 3, 3)."""
+    """Mass [kg], centre of mass [m] and inertia about the joint centre [kg m^2], humerus frame.
 
-    mass: np.ndarray  # kg
-    com: np.ndarray  # m, humerus frame
-    inertia: np.ndarray  # kg m^2 about the joint centre, humerus frame
+    ``com`` is a 3-tuple and ``inertia`` three rows, in component form.
+    """
+
+    mass: object
+    com: tuple
+    inertia: tuple
 
 
 def mass_properties(arm, hand_load_kg=0.0) -> MassProperties:
-    """Arm plus a point mass ``hand_load_kg`` (scalar or per sample) at the hand's centre of mass."""
-    m_l = np.asarray(hand_load_kg, dtype=float)
+    """The arm plus a point mass ``hand_load_kg`` (a float, or an (N, 1) array) at the hand's centre of mass."""
+    m_a = float(arm.mass)
     p = np.asarray(arm.hand_point, dtype=float)
-    m = arm.mass + m_l
-    com = (arm.mass * arm.com + m_l[..., None] * p) / m[..., None]
-    inertia = arm.inertia + m_l[..., None, None] * (np.dot(p, p) * np.eye(3) - np.outer(p, p))
-    return MassProperties(m, com, inertia)
+    hand = tuple(p.tolist())
+    hl = hand_load_kg
+    mass = m_a + hl
+    com = scale(add(scale(tuple(np.asarray(arm.com, float).tolist()), m_a), scale(hand, hl)), 1.0 / mass)
+    I_a = rows(arm.inertia, False)
+    P = rows(np.dot(p, p) * np.eye(3) - np.outer(p, p), False)  # point-mass inertia per kg
+    inertia = tuple(tuple(I_a[i][j] + hl * P[i][j] for j in range(3)) for i in range(3))
+    return MassProperties(mass, com, inertia)
 
 
-def required_moment(mp: MassProperties, omega, alpha, gravity_h, ext_force_h=None, ext_moment_h=None,
-                    ext_point_h=None):
-    """Moment the muscles must supply about the joint centre [N m], humerus frame, shape (..., 3)."""
-    omega = np.asarray(omega, dtype=float)
-    alpha = np.asarray(alpha, dtype=float)
-    Iw = np.einsum("...ij,...j->...i", mp.inertia, omega)
-    Ia = np.einsum("...ij,...j->...i", mp.inertia, alpha)
-    D = Ia + np.cross(omega, Iw) - np.cross(mp.com, np.asarray(mp.mass)[..., None] * np.asarray(gravity_h))
-    if ext_force_h is not None:
-        D = D - np.cross(np.asarray(ext_point_h, dtype=float), np.asarray(ext_force_h, dtype=float))
-    if ext_moment_h is not None:
-        D = D - np.asarray(ext_moment_h, dtype=float)
+def required_moment(mp: MassProperties, w, al, g, F_e=None, M_e=None, p_e=None):
+    """Moment D the muscles must supply about the joint centre [N m] (component form)."""
+    I = mp.inertia
+    D = sub(add(mv(I, al), cross(w, mv(I, w))), cross(mp.com, scale(g, mp.mass)))
+    if F_e is not None:
+        D = sub(D, cross(p_e, F_e))
+    if M_e is not None:
+        D = sub(D, M_e)
     return D
 
 
-def contact_force(mp: MassProperties, muscle_force_h, omega, alpha, gravity_h, ext_force_h=None):
-    """Force of the humerus on the glenoid [N], humerus frame, shape (..., 3).
+def force_offset(mp: MassProperties, w, al, g, F_e=None):
+    """f0 = m (g - a_c) + F_e: the contact force not carried by the muscles [N] (component form).
 
-    ``muscle_force_h`` is the resultant sum_j F_j n_j of the muscle forces on the humerus.
+    The force of the humerus on the glenoid is ``sum_j F_j n_j + f0``.
     """
-    omega = np.asarray(omega, dtype=float)
-    a_c = np.cross(alpha, mp.com) + np.cross(omega, np.cross(omega, mp.com))
-    f = np.asarray(muscle_force_h, dtype=float) + np.asarray(mp.mass)[..., None] * (np.asarray(gravity_h) - a_c)
-    if ext_force_h is not None:
-        f = f + np.asarray(ext_force_h, dtype=float)
-    return f
+    com = mp.com
+    f0 = scale(sub(g, add(cross(al, com), cross(w, cross(w, com)))), mp.mass)
+    return f0 if F_e is None else add(f0, F_e)

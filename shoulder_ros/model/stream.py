@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .core import Result, ShoulderModel
+from .core import INPUT_LIMITS, Result, ShoulderModel
 from .loadsharing import SolveStatus
 from .rotations import angular_velocity_from_yxy
 from .vec3 import mv, yxy_matrix_rows
@@ -32,6 +32,11 @@ __all__ = ["StabilityStream", "StreamOutput", "Rejection", "StreamStats", "DEFAU
 #: (the fastest human arm motions, pitching, reach about 120 rad/s).
 MAX_OMEGA = 150.0
 MAX_ALPHA = 1e5
+#: This many consecutive samples stamped before the last processed one, each later than the one
+#: before, start a new timeline (a replay that loops, a clock set back, or the samples after one
+#: corrupt future stamp): the last of them is processed and the rate estimator restarts. Fewer
+#: are rejected as out of order.
+RESYNC_SAMPLES = 10
 
 #: Joint names of the humerothoracic angles (ISB YXY: plane of elevation, elevation, axial rotation).
 DEFAULT_JOINT_NAMES = ("humerothoracic_plane_of_elevation", "humerothoracic_elevation",
@@ -52,7 +57,9 @@ REJECT_REASONS = (
 AUX_REJECT_REASONS = (
     "hand_load_non_finite",
     "hand_load_negative",
+    "hand_load_out_of_range",  # beyond the model's input range (INPUT_LIMITS: 10 t)
     "wrench_non_finite",
+    "wrench_out_of_range",  # force or torque beyond the model's input range (1e7 N, 1e6 N m)
     "wrench_wrong_frame",
 )
 
@@ -81,7 +88,8 @@ class StreamStats:
     aux_rejected: dict = field(default_factory=lambda: {r: 0 for r in AUX_REJECT_REASONS})
     lost: int = 0  # samples missing before the stream saw them, from stamp gaps
     zero_stamps: int = 0  # samples stamped with the receive time
-    restarts: int = 0  # rate estimator restarts after long gaps
+    restarts: int = 0  # rate estimator restarts after long gaps or on a new timeline
+    timeline_resyncs: int = 0  # new timelines started after RESYNC_SAMPLES backward stamps
     bounded: int = 0  # solves with an active bound
     saturated: int = 0  # solves with a muscle at its upper bound
     best_effort: int = 0  # infeasible: balance impossible within the bounds
@@ -193,6 +201,8 @@ class StabilityStream:
         self._dts = collections.deque(maxlen=32)
         self._period = None
         self._since_period = 0
+        self._back_run = 0
+        self._back_last = None
         self.last_input_monotonic = None
 
     # -- configuration at run time ----------------------------------------------------------
@@ -239,6 +249,8 @@ class StabilityStream:
         self._dts.clear()
         self._period = None
         self._since_period = 0
+        self._back_run = 0
+        self._back_last = None
 
     @property
     def state(self):
@@ -252,6 +264,10 @@ class StabilityStream:
         if kg < 0:
             self.stats.aux_rejected["hand_load_negative"] += 1
             return Rejection("hand_load_negative", f"hand load {kg!r} kg")
+        if kg > INPUT_LIMITS["hand_load_kg"]:
+            self.stats.aux_rejected["hand_load_out_of_range"] += 1
+            return Rejection("hand_load_out_of_range",
+                             f"hand load {kg!r} kg beyond the model's range ({INPUT_LIMITS['hand_load_kg']:g} kg)")
         self._hand.add(int(stamp_ns), float(kg))
         return None
 
@@ -264,10 +280,25 @@ class StabilityStream:
         if not (np.all(np.isfinite(f)) and np.all(np.isfinite(m))):
             self.stats.aux_rejected["wrench_non_finite"] += 1
             return Rejection("wrench_non_finite", f"force {f.tolist()}, torque {m.tolist()}")
+        if np.abs(f).max() > INPUT_LIMITS["external_force"] or np.abs(m).max() > INPUT_LIMITS["external_moment"]:
+            self.stats.aux_rejected["wrench_out_of_range"] += 1
+            return Rejection("wrench_out_of_range", f"force {f.tolist()}, torque {m.tolist()} beyond the model's "
+                             f"range ({INPUT_LIMITS['external_force']:g} N, {INPUT_LIMITS['external_moment']:g} N m)")
         self._wrench.add(int(stamp_ns), (f, m))
         return None
 
     # -- samples ------------------------------------------------------------------------------
+    def _new_timeline(self):
+        """Forget the previous stamps (their period and epoch) and restart the rate estimator."""
+        self._dif.restart()
+        self.stats.restarts += 1
+        self.stats.timeline_resyncs += 1
+        self._last_ns = None
+        self._epoch_ns = None
+        self._dts.clear()
+        self._period = None
+        self._since_period = 0
+
     def _reject(self, reason: str, detail: str) -> Rejection:
         self.stats.rejected[reason] += 1
         return Rejection(reason, detail)
@@ -323,7 +354,13 @@ class StabilityStream:
             if stamp_ns == self._last_ns:
                 return self._reject("duplicate_stamp", f"stamp {stamp_ns} ns repeated")
             if stamp_ns < self._last_ns:
-                return self._reject("out_of_order", f"stamp {stamp_ns} ns before {self._last_ns} ns")
+                self._back_run = self._back_run + 1 if self._back_last is not None and stamp_ns > self._back_last else 1
+                self._back_last = stamp_ns
+                if self._back_run < RESYNC_SAMPLES:
+                    return self._reject("out_of_order", f"stamp {stamp_ns} ns before {self._last_ns} ns")
+                self._new_timeline()  # this sample starts it
+        self._back_run, self._back_last = 0, None
+        if self._last_ns is not None:
             dt_ns = stamp_ns - self._last_ns
             if self._period is not None and dt_ns > self.gap_factor * self._period:
                 st.lost += max(int(round(dt_ns / self._period)) - 1, 0)

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from pathlib import Path
 
 import numpy as np
 
 __all__ = [
+    "read_yaml",
     "ConfigError",
     "AnatomyError",
     "require",
@@ -29,6 +31,21 @@ class ConfigError(ValueError):
 
 class AnatomyError(ConfigError):
     """An anatomy field is missing, of the wrong type or physically impossible."""
+
+
+def read_yaml(path, what: str, error=None):
+    """The parsed content of a YAML file; ``error`` (default ConfigError) names ``what`` and the path."""
+    import yaml  # noqa: PLC0415
+
+    error = error or ConfigError
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as err:
+        raise error(f"cannot read {what} {path}: {err.strerror or err}") from err
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise error(f"{what} {path} is not valid YAML: {err}") from err
 
 
 def _where(field: str, source: str | None) -> str:
