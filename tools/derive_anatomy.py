@@ -740,7 +740,6 @@ def compare(a, b, path: str = "", atol: float = CHECK_ATOL, rtol: float = CHECK_
 # ---------------------------------------------------------------------------------------------
 def report_markdown(report: dict, anatomy: dict) -> str:
     out = []
-    ax = "XYZ"
     out.append("Frame axes in the osim body frames (unit vectors):\n")
     out.append("| frame | body | X | Y | Z |")
     out.append("|---|---|---|---|---|")
