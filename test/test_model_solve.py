@@ -309,3 +309,20 @@ def test_importing_the_core_does_not_import_ros():
             "'geometry_msgs', 'shoulder_msgs', 'rosidl_runtime_py')]; print(bad); sys.exit(1 if bad else 0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_tracked_scapula_path_equals_the_rhythm_path(model):
+    # Motion capture that tracks the scapula: glenohumeral angles plus R_thorax_scapula. Fed the
+    # scapula the rhythm would give, it must reproduce the humerothoracic path exactly.
+    from shoulder_ros.model.rotations import yxy_from_matrix
+
+    t = np.arange(0.0, 3.0, 0.01)
+    q = np.column_stack([0.2 + 0.1 * t, 0.2 + 0.7 * t, -0.3 * np.sin(t)])
+    R = matrix_from_yxy(q)
+    Rs = model.rhythm.R_thorax_scapula(model.anatomy.R_thorax_scapula_rest, q[:, 1])
+    q_gh = yxy_from_matrix(np.swapaxes(Rs, -1, -2) @ R)
+    a = model.solve_batch(t, q)
+    b = model.solve_batch(t, q_gh, scapula=Rs)
+    for f in ("muscle_forces", "contact_force", "glenohumeral", "omega", "alpha", "anterior_margin"):
+        np.testing.assert_allclose(getattr(b, f), getattr(a, f), rtol=1e-9, atol=1e-9, err_msg=f)
+    np.testing.assert_allclose(b.humerothoracic, a.humerothoracic, atol=1e-9)
