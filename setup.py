@@ -37,6 +37,7 @@ setup(
         'pyyaml',
         'rosbags',
         'matplotlib',
+        'pillow',
     ],
     zip_safe=False,  # shoulder_ros.interfaces reads the .msg files from the file system
     entry_points={

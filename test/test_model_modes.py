@@ -142,3 +142,20 @@ def test_infeasible_region_is_reported_and_finite(models):
     assert np.all(r.muscle_forces <= m.max_forces + 1e-6)
     if bool(r.valid):
         assert r.stability_state == StabilityState.UNSTABLE  # constrained mode: infeasibility is the alarm
+
+
+def test_constrained_mode_alarm_is_infeasibility_in_streams_and_batches(models, motion):
+    # The constrained force sits on the rim (margin 0 up to rounding): the state must not
+    # depend on that rounding, in the batch path, the stream and single solves alike.
+    from shoulder_ros.model.stream import DEFAULT_JOINT_NAMES, StabilityStream
+
+    t, q = motion
+    m = models["constrained"]
+    b = m.solve_batch(t, q)
+    expected = np.where(~b.valid, StabilityState.UNKNOWN,
+                        np.where(b.stability_feasible, StabilityState.STABLE, StabilityState.UNSTABLE))
+    np.testing.assert_array_equal(b.state, expected)
+    s = StabilityStream(m)
+    states = [int(s.process(int(round(tk * 1e9)) + 1, list(DEFAULT_JOINT_NAMES), list(qk)).result.state)
+              for tk, qk in zip(t, q)]
+    np.testing.assert_array_equal(states, b.state)

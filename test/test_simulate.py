@@ -67,7 +67,8 @@ def test_help_explains_every_option():
             assert s in text, f"{s} missing from --help"
     # the input format, the output columns and the figure files are documented
     for needle in ("plane_of_elevation", "axial_rotation", "time [s]", "--radians", "%BW",
-                   "fig3_contact_force.png", "fig9_balance_angles.png", "balance_angles.png", "exit status"):
+                   "fig3_contact_force.png", "fig9_balance_angles.png", "balance_angles.png", "exit status",
+                   "stability_demand.png", "OUT_paper.csv", "--load-sharing all", "stability_feasible"):
         assert needle in text, needle
 
 
@@ -208,15 +209,15 @@ def test_config_file_and_anatomy_file(tmp_path):
 def test_figures_builtin_motion_draws_the_paper_set(tmp_path):
     figs = tmp_path / "figs" / "nested"
     result = run_cli("--motion", "abduction_external_rotation", *SHORT, "--figures", figs, check=True)
-    from shoulder_ros.figures import PAPER_FIGURES
+    from shoulder_ros.figures import DEMAND_FIGURE, PAPER_FIGURES
 
     names = sorted(p.name for p in figs.iterdir())
-    assert names == sorted(PAPER_FIGURES)
+    assert names == sorted([*PAPER_FIGURES, DEMAND_FIGURE])
     for p in figs.iterdir():
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n"
         assert len(data) > 20_000, p.name  # a drawn figure, not an empty canvas
-    assert "wrote 7 figures" in result.stdout
+    assert "wrote 8 figures" in result.stdout
 
 
 def test_figures_input_motion(tmp_path):
@@ -229,9 +230,106 @@ def test_figures_input_motion(tmp_path):
             f.write(f"{ti},20,{ei},-10\n")
     figs = tmp_path / "figs"
     run_cli("--input", src, "--figures", figs, check=True)
-    from shoulder_ros.figures import MOTION_FIGURES
+    from shoulder_ros.figures import DEMAND_FIGURE, MOTION_FIGURES
 
-    assert sorted(p.name for p in figs.iterdir()) == sorted(MOTION_FIGURES)
+    assert sorted(p.name for p in figs.iterdir()) == sorted([*MOTION_FIGURES, DEMAND_FIGURE])
+
+
+# -- load-sharing modes --------------------------------------------------------------------------------
+def test_single_mode_summary_names_the_mode_and_the_stability_demand(tmp_path):
+    out = tmp_path / "c.csv"
+    result = run_cli(*SHORT, "--load-sharing", "constrained", "--csv", out, check=True)
+    assert "load-sharing mode: constrained (force kept inside the region (16-sided polygon))" in result.stdout
+    _, c = read_table(out)
+    feas = c["stability_feasible"].astype(bool)
+    line = next(s for s in result.stdout.splitlines() if s.startswith("stability region:"))
+    assert f"out of reach on {int((~feas).sum())} of {len(feas)} samples" in line
+    demand = next(s for s in result.stdout.splitlines() if s.startswith("stability demand"))
+    kpa2 = c["stability_demand_MPa2"] * 1e6
+    assert f"mean {kpa2[feas].mean():,.0f} kPa^2 where reachable" in demand
+
+
+def test_load_sharing_all_end_to_end(tmp_path):
+    out = tmp_path / "abd.csv"
+    figs = tmp_path / "figs"
+    result = run_cli("--motion", "abduction", *SHORT, "--load-sharing", "all", "--csv", out, "--figures", figs,
+                     check=True)
+    text = result.stdout
+    for mode in ("paper", "constrained", "penalty"):
+        assert f"\n{mode} mode (" in text
+        assert f"wrote {tmp_path / f'abd_{mode}.csv'} (76 rows, {mode} mode)" in text
+    assert text.count("contact force: peak") == 3
+    assert "stability region (the same in every mode): out of reach on" in text
+    assert not out.exists()  # one table per mode instead
+    tables = {m: read_table(tmp_path / f"abd_{m}.csv")[1] for m in ("paper", "constrained", "penalty")}
+    # the paper table is the single-mode run's
+    single = tmp_path / "single.csv"
+    run_cli("--motion", "abduction", *SHORT, "--csv", single, "--quiet", check=True)
+    _, ref = read_table(single)
+    for name in ("contact_N", "force_IS_N", "anterior_margin_deg", "stability_demand_MPa2"):
+        assert np.array_equal(tables["paper"][name], ref[name]), name
+    # the modes differ, their demand and reachability do not
+    el = ref["ht_elevation_deg"]
+    mid = (el > 40) & (el < 150)
+    assert np.all(tables["constrained"]["contact_N"][mid] > tables["paper"]["contact_N"][mid])
+    assert np.all(tables["constrained"]["anterior_margin_deg"][mid] > -1e-3)
+    assert np.all(tables["paper"]["anterior_margin_deg"][mid] < 0.0)
+    for name in ("stability_feasible", "stability_demand_MPa2", "stability_demand_cuff_MPa2"):
+        for m in ("constrained", "penalty"):
+            np.testing.assert_allclose(tables[m][name], tables["paper"][name], rtol=1e-9, atol=1e-12)
+    # the figures: the paper's set with the modes side by side, and the demand
+    from shoulder_ros.figures import DEMAND_FIGURE, PAPER_FIGURES
+
+    assert sorted(p.name for p in figs.iterdir()) == sorted([*PAPER_FIGURES, DEMAND_FIGURE])
+    assert "wrote 8 figures" in text
+
+
+def test_load_sharing_list_and_penalty_weight_zero_is_the_paper_mode(tmp_path):
+    out = tmp_path / "m.csv"
+    result = run_cli(*SHORT, "--load-sharing", "paper,penalty", "--penalty-weight", "0", "--csv", out, check=True)
+    assert "penalty mode (cost on the force outside the region, weight 0)" in result.stdout
+    assert "constrained mode" not in result.stdout
+    _, p = read_table(tmp_path / "m_paper.csv")
+    _, q = read_table(tmp_path / "m_penalty.csv")
+    for name in ("force_MD_N", "force_IS_N", "contact_N"):
+        np.testing.assert_allclose(q[name], p[name], rtol=0, atol=1e-9)
+
+
+def test_modes_with_an_input_motion(tmp_path):
+    src = tmp_path / "motion.csv"
+    t = np.linspace(0.0, 2.0, 41)
+    with open(src, "w") as f:
+        f.write("time,plane,elevation,axial\n")
+        for ti in t:
+            f.write(f"{ti},10,{30 + 40 * ti},-5\n")
+    figs = tmp_path / "figs"
+    result = run_cli("--input", src, "--load-sharing", "constrained,paper", "--figures", figs, check=True)
+    assert result.stdout.index("constrained mode (") < result.stdout.index("paper mode (")  # the order given
+    from shoulder_ros.figures import DEMAND_FIGURE, MOTION_FIGURES
+
+    assert sorted(p.name for p in figs.iterdir()) == sorted([*MOTION_FIGURES, DEMAND_FIGURE])
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--load-sharing", "paper,biceps"], "argument --load-sharing: unknown mode 'biceps'"),
+    (["--load-sharing", "paper,,penalty"], "argument --load-sharing: unknown mode ''"),
+    (["--load-sharing", "paper,paper"], "argument --load-sharing: a mode is repeated in 'paper,paper'"),
+    (["--penalty-weight", "2"], "--penalty-weight applies to the penalty mode"),
+    (["--load-sharing", "penalty", "--penalty-weight", "-1"], "argument --penalty-weight: must be >= 0"),
+    (["--load-sharing", "penalty", "--penalty-weight", "2e9"], "--penalty-weight (penalty_weight) must be <= 1e+09"),
+])
+def test_bad_mode_options_give_clear_errors(args, message):
+    result = run_cli(*SHORT, *args)
+    assert result.returncode == 2, result.stdout
+    assert message in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_csv_of_several_modes_that_is_a_directory(tmp_path):
+    (tmp_path / "out_penalty.csv").mkdir()
+    result = run_cli(*SHORT, "--load-sharing", "all", "--csv", tmp_path / "out.csv")
+    assert result.returncode == 2 and "out_penalty.csv is a directory" in result.stderr
+    assert not (tmp_path / "out_paper.csv").exists()  # checked before anything is written
 
 
 # -- errors ----------------------------------------------------------------------------------------

@@ -3,8 +3,10 @@
 
 Runs the comparison of the project's moment arms with OpenSim's (needs ``pip install opensim``),
 the contact forces of the paper's motions next to the published values, the paper's qualitative
-findings and the sensitivity study, all for the default anatomy, and writes the page and the
-paper's figures. See shoulder_ros/validation/ for the computations.
+findings, the sensitivity study and the load-sharing modes (paper, constrained, penalty, with the
+stability demand and a penalty-weight sweep), all for the default anatomy, and writes the page,
+the paper's figures and the same figures with the modes side by side. See
+shoulder_ros/validation/ for the computations.
 
 Usage::
 

@@ -222,6 +222,18 @@ class ShoulderModel:
     def make_differentiator(self) -> RotationDifferentiator:
         return RotationDifferentiator(self.settings.cutoff_hz, self.settings.max_gap_s)
 
+    def monitored_margin(self, res):
+        """The margin [rad] the instability monitor judges, per sample of ``res``.
+
+        The anterior stability margin, except in the constrained mode: there the force is kept
+        inside the region whenever bounded muscle forces allow it, so it sits on the rim (margin
+        0 up to rounding) and the alarm is that they cannot: +inf when the region is reachable,
+        -inf when not.
+        """
+        if self._mode == "constrained":
+            return np.where(np.asarray(res.stability_feasible, dtype=bool), np.inf, -np.inf)
+        return res.anterior_margin
+
     def make_monitor(self) -> StabilityMonitor:
         return StabilityMonitor(self.settings.threshold, self.settings.hysteresis)
 
@@ -375,7 +387,7 @@ class ShoulderModel:
         res = self.solve_state(state, hand_load_kg=hand_load_kg, external_force=external_force,
                                external_moment=external_moment, external_point=external_point)
         mon = self.make_monitor()
-        res.state = np.array([mon.update(bool(v), float(m)) for v, m in zip(res.valid, res.anterior_margin)],
+        res.state = np.array([mon.update(bool(v), float(m)) for v, m in zip(res.valid, self.monitored_margin(res))],
                              dtype=np.int64)
         res.compute_time = np.full(len(t), (time.perf_counter() - t0) / len(t))
         return res

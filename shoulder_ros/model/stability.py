@@ -128,7 +128,7 @@ class StabilityMonitor:
         if not valid:
             self.state = StabilityState.UNKNOWN
         elif self.state == StabilityState.UNSTABLE:
-            if margin > self.threshold + self.hysteresis:
+            if margin > self.threshold + self.hysteresis:  # margin may be +/-inf (see ShoulderModel.monitored_margin)
                 self.state = StabilityState.STABLE
         elif margin < self.threshold:
             self.state = StabilityState.UNSTABLE

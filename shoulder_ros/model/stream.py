@@ -163,6 +163,85 @@ class _Latest:
         return self._values[i], False
 
 
+class _GapCounter:
+    """Samples lost before the stream saw them, counted from the steps between stamps.
+
+    The nominal period is learned from the median of the first 8 steps, then refined (every 16
+    steps) from *regular* steps only, those within [P / f, f P] with f the gap factor, so that
+    the pattern of a stream losing samples (every second or third sample missing while a full
+    KEEP_LAST queue drops the oldest) cannot inflate it and hide the losses. A step longer than
+    f P counts round(step / P) - 1 lost samples. Two corrections keep the count honest:
+
+    * a *catch-up*: a step shorter than P / f right after a gap (a late sample followed by the
+      ones queued behind it, as when stamps are taken at publication) takes back one counted
+      sample per short step, up to the count of that gap;
+    * a *rate change*: 32 consecutive irregular steps that agree among themselves (longest at
+      most 1.25 times the shortest) are a new nominal period; the samples counted lost during
+      those 32 steps are taken back.
+    """
+
+    WINDOW = 32
+    STEADY = 1.25
+
+    def __init__(self, gap_factor: float):
+        self.gap_factor = float(gap_factor)
+        self.reset()
+
+    def reset(self):
+        self.period = None
+        self._learn = []
+        self._regular = collections.deque(maxlen=self.WINDOW)
+        self._since = 0
+        self._streak = collections.deque(maxlen=self.WINDOW)  # (step, lost counted at it)
+        self._credit = 0
+
+    def step(self, dt_ns: int) -> int:
+        """Account for one step between processed stamps; returns the change of the lost count."""
+        if self.period is None:
+            self._learn.append(dt_ns)
+            if len(self._learn) >= 8:
+                self.period = float(np.median(self._learn))
+                self._regular.extend(self._learn)
+                self._learn = []
+            return 0
+        P, f = self.period, self.gap_factor
+        if dt_ns > f * P:
+            lost = max(int(round(dt_ns / P)) - 1, 0)
+            self._credit = lost
+            self._streak.append((dt_ns, lost))
+            return lost + self._check_rate_change()
+        if dt_ns < P / f:
+            change = 0
+            if self._credit > 0:  # a sample queued behind a late one: not lost after all
+                self._credit -= 1
+                change = -1
+            self._streak.append((dt_ns, change))
+            return change + self._check_rate_change()
+        self._credit = 0
+        self._streak.clear()
+        self._regular.append(dt_ns)
+        self._since += 1
+        if self._since >= 16:
+            self.period = float(np.median(self._regular))
+            self._since = 0
+        return 0
+
+    def _check_rate_change(self) -> int:
+        if len(self._streak) < self.WINDOW:
+            return 0
+        steps = [d for d, _ in self._streak]
+        if max(steps) > self.STEADY * min(steps):
+            return 0
+        taken_back = -sum(n for _, n in self._streak)
+        self.period = float(np.median(steps))
+        self._regular.clear()
+        self._regular.extend(steps)
+        self._streak.clear()
+        self._since = 0
+        self._credit = 0
+        return taken_back
+
+
 class StabilityStream:
     """Per-sample processing of a joint-angle stream with a :class:`ShoulderModel`.
 
@@ -198,9 +277,7 @@ class StabilityStream:
         self.stats = StreamStats()
         self._last_ns = None
         self._epoch_ns = None
-        self._dts = collections.deque(maxlen=32)
-        self._period = None
-        self._since_period = 0
+        self._gaps = _GapCounter(self.gap_factor)
         self._back_run = 0
         self._back_last = None
         self.last_input_monotonic = None
@@ -246,9 +323,7 @@ class StabilityStream:
         self.stats = StreamStats()
         self._last_ns = None
         self._epoch_ns = None
-        self._dts.clear()
-        self._period = None
-        self._since_period = 0
+        self._gaps.reset()
         self._back_run = 0
         self._back_last = None
 
@@ -295,9 +370,7 @@ class StabilityStream:
         self.stats.timeline_resyncs += 1
         self._last_ns = None
         self._epoch_ns = None
-        self._dts.clear()
-        self._period = None
-        self._since_period = 0
+        self._gaps.reset()
 
     def _reject(self, reason: str, detail: str) -> Rejection:
         self.stats.rejected[reason] += 1
@@ -361,15 +434,7 @@ class StabilityStream:
                 self._new_timeline()  # this sample starts it
         self._back_run, self._back_last = 0, None
         if self._last_ns is not None:
-            dt_ns = stamp_ns - self._last_ns
-            if self._period is not None and dt_ns > self.gap_factor * self._period:
-                st.lost += max(int(round(dt_ns / self._period)) - 1, 0)
-            self._dts.append(dt_ns)
-            self._since_period += 1
-            if len(self._dts) >= 8 and (self._period is None or self._since_period >= 16):
-                # nominal period: median of the recent stamp steps, refreshed every 16 samples
-                self._period = float(np.median(self._dts))
-                self._since_period = 0
+            st.lost += self._gaps.step(stamp_ns - self._last_ns)
         if from_receive:
             st.zero_stamps += 1
         if self._epoch_ns is None:
@@ -402,7 +467,7 @@ class StabilityStream:
         if not _finite(res):
             bad = [f for f, v in res.as_dict().items() if not np.all(np.isfinite(np.asarray(v, dtype=float)))]
             return self._reject("non_finite_output", f"non-finite {', '.join(bad)}")
-        res.state = np.int64(self._monitor.update(bool(res.valid), float(res.anterior_margin)))
+        res.state = np.int64(self._monitor.update(bool(res.valid), float(self.model.monitored_margin(res))))
         res.compute_time = np.float64(time.perf_counter() - t0)
         self._last_ns = stamp_ns
         st.processed += 1

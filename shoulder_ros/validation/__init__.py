@@ -15,5 +15,8 @@ Modules (none imports OpenSim or matplotlib at import time):
 * :mod:`.findings`: the paper's qualitative findings as measured quantities with thresholds.
 * :mod:`.sensitivity`: how the peak contact force and the end-range anterior margin change
   with k, the head radius, the rhythm ratio and the body mass.
+* :mod:`.modes`: the load-sharing modes (paper, constrained, penalty) along the paper's
+  motions: contact forces, directions, where the stability region is out of reach, the
+  stability demand and the penalty-weight sweep.
 * :mod:`.report`: ``docs/validation.md`` and ``docs/figures/*.png`` (``tools/validate.py``).
 """

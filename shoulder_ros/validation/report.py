@@ -1,8 +1,10 @@
 """``docs/validation.md`` and ``docs/figures/*.png``: the validation write-up, generated.
 
 :func:`compute` runs every comparison (OpenSim moment arms, contact force, the paper's findings,
-sensitivity); :func:`markdown` writes the page from those numbers; :func:`write_figures` draws
-the paper's figures for the default anatomy. ``tools/validate.py`` is the command.
+sensitivity, the load-sharing modes); :func:`markdown` writes the page from those numbers;
+:func:`write_figures` draws the paper's figures for the default anatomy, and the same with the
+three load-sharing modes side by side (:func:`write_modes_figures`), as compact palette PNGs.
+``tools/validate.py`` is the command.
 """
 
 from __future__ import annotations
@@ -13,11 +15,15 @@ from pathlib import Path
 import numpy as np
 
 from ..model.anatomy import MUSCLE_NAMES
-from . import contact, findings, moment_arms, sensitivity
+from . import contact, findings, modes, moment_arms, sensitivity
 from .opensim_reference import COORDINATES
 from .runs import COMBINED, PURE, at_elevation, run_motion, validation_model
 
-__all__ = ["Validation", "compute", "markdown", "write_figures", "FIGURE_CAPTIONS"]
+__all__ = ["Validation", "compute", "markdown", "write_figures", "FIGURE_CAPTIONS", "MODES_FIGURE_CAPTIONS",
+           "FIGURE_DPI"]
+
+#: resolution of the committed figures (palette PNGs, see shoulder_ros.figures.save_figure)
+FIGURE_DPI = 110
 
 #: the committed figures and their captions in docs/validation.md
 FIGURE_CAPTIONS = {
@@ -32,6 +38,24 @@ FIGURE_CAPTIONS = {
     "fig8_deltoid_locus.png": "Locus of the deltoid resultant (AD + MD + PD) during the combined motion.",
     "fig9_balance_angles.png": "Anterior-posterior angles of the muscles' lines of action and of the contact force "
                                "during the combined motion, with the balance stability angles.",
+}
+#: the figures of the load-sharing modes and their captions (section 6 of docs/validation.md)
+MODES_FIGURE_CAPTIONS = {
+    "modes_fig3_contact_force.png": "Contact-force magnitude during the unloaded coronal-plane abduction in the three "
+                                    "load-sharing modes, with the published reference values.",
+    "modes_fig4_muscle_forces.png": "The six muscle forces during the same abduction in the three modes: the "
+                                    "constrained and penalty modes recruit the infraspinatus and the subscapularis.",
+    "modes_fig5_contact_locus_abduction.png": "Contact-force locus during abduction in the three modes, with the "
+                                              "stability region and the polygon the region modes enforce.",
+    "modes_fig6_contact_locus_combined.png": "Contact-force locus during abduction with 35 deg of external rotation in "
+                                             "the three modes.",
+    "modes_fig7_rotator_cuff_locus.png": "Locus of the rotator-cuff resultant during the combined motion in the three "
+                                         "modes.",
+    "modes_fig8_deltoid_locus.png": "Locus of the deltoid resultant during the combined motion in the three modes.",
+    "modes_fig9_balance_angles.png": "Anterior-posterior angles of the lines of action and of the contact force during "
+                                     "the combined motion in the three modes.",
+    "modes_stability_demand.png": "Stability demand (total, rotator-cuff and deltoid shares) and where the stability "
+                                  "region can be reached, along both unloaded motions.",
 }
 
 
@@ -53,6 +77,7 @@ class Validation:
     sensitivity: list
     opensim_version: str
     facts: dict  # further measured values quoted in the text
+    modes: object = None  # modes.ModesValidation
 
 
 def compute(grid=moment_arms.FULL_GRID) -> Validation:
@@ -79,7 +104,7 @@ def compute(grid=moment_arms.FULL_GRID) -> Validation:
         pure=pure, combined=comb, pure_2kg=pure2, combined_2kg=comb2, scapular_plane_deg=plane,
         pure_scapular=pure_s, combined_scapular=comb_s, findings=findings.evaluate(pure, comb),
         findings_scapular=findings.evaluate(pure_s, comb_s), sensitivity=sensitivity.sensitivity(),
-        opensim_version=str(getattr(osim, "__version__", "unknown")), facts=facts)
+        opensim_version=str(getattr(osim, "__version__", "unknown")), facts=facts, modes=modes.compute())
 
 
 def _measure_facts(model, dec, pure) -> dict:
@@ -115,7 +140,7 @@ def _measure_facts(model, dec, pure) -> dict:
 
 
 def write_figures(v: Validation, out_dir) -> dict:
-    """The paper's figures for the default anatomy into ``out_dir``."""
+    """The paper's figures for the default anatomy, and the same with the load-sharing modes, into ``out_dir``."""
     from .. import figures  # noqa: PLC0415
 
     extra = (f"Default anatomy ({v.model.anatomy.name}), {v.model.anatomy.arm.body_mass:g} kg subject; "
@@ -123,11 +148,33 @@ def write_figures(v: Validation, out_dir) -> dict:
     pure0 = figures.ResultSet("abduction, unloaded", v.pure.result, v.pure.t, v.pure.body_weight_n)
     pure2 = figures.ResultSet("abduction, 2 kg in the hand", v.pure_2kg.result, v.pure_2kg.t, v.pure_2kg.body_weight_n)
     out = figures.paper_figures(out_dir, [pure0, pure2], [v.combined, v.combined_scapular], v.model.anatomy,
-                                caption_extra=extra)
+                                caption_extra=extra, dpi=FIGURE_DPI, compact=True)
     # Fig. 5 with the scapular-plane diagnostic beside the paper's motion
     fig5 = figures.locus_figure([v.pure, v.pure_scapular], v.model.anatomy, "contact",
                                 title="Fig. 5: contact-force locus during abduction", caption_extra=extra)
-    fig5.savefig(Path(out_dir) / "fig5_contact_locus_abduction.png", dpi=110, metadata={"Software": None})
+    name = "fig5_contact_locus_abduction.png"
+    out[name] = figures.save_figure(fig5, Path(out_dir) / name, FIGURE_DPI, compact=True)
+    if v.modes is not None:
+        out.update(write_modes_figures(v.modes, out_dir, extra))
+    return out
+
+
+def write_modes_figures(mv, out_dir, caption_extra: str = "") -> dict:
+    """The paper's Figs. 3 to 9 with the three load-sharing modes side by side, and the stability demand."""
+    from .. import figures  # noqa: PLC0415
+
+    runs = mv.runs
+    pure = [runs.get(m, PURE) for m in modes.MODES]
+    comb = [runs.get(m, COMBINED) for m in modes.MODES]
+    demand = [figures.ResultSet(f"{label}, unloaded", r.result, r.t, r.body_weight_n, "paper")
+              for label, r in (("abduction", runs.get("paper", PURE)),
+                               ("abduction with 35 deg external rotation", runs.get("paper", COMBINED)))]
+    out = figures.paper_figures(out_dir, pure, comb, runs.anatomy, caption_extra=caption_extra, prefix="modes_",
+                                title_note=" (load-sharing modes)", region_sides=mv.region_sides, dpi=FIGURE_DPI,
+                                compact=True)
+    fig = figures.stability_demand_figure(demand, caption_extra=caption_extra)
+    name = "modes_stability_demand.png"
+    out[name] = figures.save_figure(fig, Path(out_dir) / name, FIGURE_DPI, compact=True)
     return out
 
 
@@ -345,9 +392,18 @@ def _contact_section(v: Validation) -> str:
         f"150 deg), as model predictions do; the in vivo forces keep rising above 90 deg, and the Delft model "
         "underestimated measured peaks by up to 31 % (Nikooyan et al. 2010). The model carries the arm almost "
         "entirely with the middle deltoid (section 3); a criterion that recruited more of the rotator cuff, whose "
-        "lines press the head into the glenoid, would add to the contact force. So the magnitudes are plausible for "
-        "a model of this kind and likely low against in vivo data, especially above 90 deg.\n")
+        "lines press the head into the glenoid, would add to the contact force"
+        + (_modes_contact_note(v.modes) if v.modes is not None else "")
+        + ". So the magnitudes are plausible for a model of this kind and likely low against in vivo data, especially "
+        "above 90 deg.\n")
     return "\n".join(out)
+
+
+def _modes_contact_note(mv) -> str:
+    by = {(c.mode, c.hand_load_kg): c for c in mv.contact}
+    c, q = by[("constrained", 0.0)], by[("penalty", 0.0)]
+    return (f" (the load-sharing modes that keep the force in the glenoid do: {c.pct(c.at_n[90.0]):.0f} and "
+            f"{q.pct(q.at_n[90.0]):.0f} %BW at 90 deg, section 5)")
 
 
 def _findings_section(v: Validation) -> str:
@@ -429,9 +485,9 @@ def _findings_section(v: Validation) -> str:
         "pulls from above the raised arm.\n")
     out.append(
         "None of these is forced or hidden: the default anatomy is the reference model's, unchanged, and the "
-        "parameters are not tuned to the paper. The load-sharing modes that constrain the contact force to the "
+        "parameters are not tuned to the paper. The load-sharing modes that keep the contact force in the "
         "stability region (model file, `load_sharing.mode`) are the project's answer to the missing cuff "
-        "compression; this page validates the paper's method.\n")
+        "compression (section 5); sections 1 to 4 validate the paper's method.\n")
     return "\n".join(out)
 
 
@@ -479,20 +535,27 @@ def _sensitivity_section(v: Validation) -> str:
     return "\n".join(out)
 
 
-def _figures_section() -> str:
-    out = ["## 5. Figures\n"]
+def _figures_section(number: int = 6) -> str:
+    out = [f"## {number}. Figures\n"]
     out.append("Drawn by `tools/validate.py` with `shoulder_ros.figures` (the same functions as "
                "`shoulder-stability simulate --figures`); each figure carries its own caption.\n")
     for name, cap in FIGURE_CAPTIONS.items():
         out.append(f"**{name.split('_')[0].replace('fig', 'Fig. ')}.** {cap}\n\n![{cap}](figures/{name})\n")
+    out.append("### The load-sharing modes side by side\n")
+    out.append("The same figures with the paper, constrained and penalty modes (section 5), unloaded; "
+               "`shoulder-stability simulate --load-sharing all --figures DIR` draws them for any motion.\n")
+    for name, cap in MODES_FIGURE_CAPTIONS.items():
+        head = name[len("modes_"):].split("_")[0]
+        head = head.replace("fig", "Fig. ") + ", modes" if head.startswith("fig") else "Stability demand"
+        out.append(f"**{head}.** {cap}\n\n![{cap}](figures/{name})\n")
     return "\n".join(out)
 
 
-def _limits_section(v: Validation) -> str:
+def _limits_section(v: Validation, number: int = 7) -> str:
     mad = v.decomposition.full.element_mad_mm()
     largest = max(v.decomposition.full.element_max_mm().values())
     return "\n".join([
-        "## 6. Validity and limits\n",
+        f"## {number}. Validity and limits\n",
         "- The muscle geometry is the reference model's, reduced to six lines and one sphere (section 1). The "
         f"deltoids' moment arms agree with OpenSim's to {min(mad[m] for m in ('AD', 'MD', 'PD')):.1f}-"
         f"{max(mad[m] for m in ('AD', 'MD', 'PD')):.1f} mm and the rotator cuff's to "
@@ -502,6 +565,12 @@ def _limits_section(v: Validation) -> str:
         "so the contact force's direction (locus, margin) depends on the deltoid's line of action and on the "
         "scapula's orientation far more than on the cuff. Treat the loci and margins of the paper mode as the "
         "criterion's consequence, not as a measured property of a shoulder.\n",
+        "- The constrained and penalty modes (section 5) put the force where the balance stability angles say it must "
+        "be: their loci follow the region's rim by construction, so they show what the muscles must do, not where a "
+        "real joint's force points. The region comes from stability ratios typical of the intact joint (the "
+        "midpoints of the ranges of Lippitt and Matsen 1993), not from a subject; the enforced polygon is inscribed "
+        "in it, so slightly stricter. The constrained solutions need extreme co-contraction where the region only "
+        "just becomes reachable, a property of the hard constraint, not of a shoulder.\n",
         "- At the arm's side (elevation below about 5 deg) the contact force is small and carried by gravity; its "
         "locus jumps around the glenoid rim (Figs. 5 and 6). The model has no capsule or ligaments, which carry the "
         "hanging arm in reality.\n",
@@ -528,10 +597,13 @@ def markdown(v: Validation) -> str:
         "It needs OpenSim (`pip install opensim`, in `requirements/test.txt`) for section 1. The contact forces and "
         "findings are those the command line prints:\n",
         "```sh\nshoulder-stability simulate --motion abduction --csv abduction.csv --figures figures/\n"
-        "shoulder-stability simulate --motion abduction --hand-load-kg 2\n```\n",
+        "shoulder-stability simulate --motion abduction --hand-load-kg 2\n"
+        "shoulder-stability simulate --motion abduction --load-sharing all --figures figures/   # section 5\n```\n",
         "The tests that hold these results: `test/test_validation_opensim.py` (moment arms against OpenSim, the "
         "claimed agreement), `test/test_validation.py` (contact force, sensitivity, this page up to date), "
-        "`test/test_paper_findings.py` (the paper's findings), `test/test_simulate.py` (the command).\n",
+        "`test/test_paper_findings.py` (the paper's findings), `test/test_model_modes.py` and "
+        "`test/test_modes_figures.py` (the load-sharing modes, their figures and measures), `test/test_simulate.py` "
+        "(the command).\n",
         "## Summary\n",
         "- **Moment arms** agree with OpenSim's at the same poses to a mean absolute difference of "
         + ", ".join(f"{e} {mad[e]:.1f}" for e in MUSCLE_NAMES)
@@ -549,8 +621,13 @@ def markdown(v: Validation) -> str:
         f"- **Sensitivity**: k and the head radius hardly matter; the rhythm ratio does (peak {rr[1.5].peak_n:.0f} to "
         f"{rr[3.0].peak_n:.0f} N for 1.5:1 to 3:1); body mass scales newtons only.\n",
     ]
+    if v.modes is not None:
+        head.append(modes.summary_markdown(v.modes))
     parts = ["\n".join(head), _moment_arm_section(v), _contact_section(v), _findings_section(v),
-             _sensitivity_section(v), _figures_section(), _limits_section(v)]
+             _sensitivity_section(v)]
+    if v.modes is not None:
+        parts.append(modes.section_markdown(v.modes, 5, figures_section=6, limits_section=7))
+    parts += [_figures_section(6), _limits_section(v, 7)]
     tail = f"\n---\nGenerated by tools/validate.py with OpenSim {v.opensim_version}.\n"
     return "\n".join(parts) + tail
 
