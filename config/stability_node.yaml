@@ -38,6 +38,9 @@
     # region_sides: 16
     # stability_demand: true
 
+    # -- safety (read-only) --
+    lock_stability_settings: false   # true: threshold_deg and hysteresis_deg are fixed at start, a run-time change is refused
+
     # -- changeable at run time (ros2 param set) --
     # threshold_deg: 0.0             # anterior margin below which the state is unstable
     # hysteresis_deg: 2.0            # margin above the threshold needed to return to stable

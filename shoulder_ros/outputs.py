@@ -214,6 +214,7 @@ def diagnostic_array(stats, now_ns: int, *, name: str, hardware_id: str = "shoul
         "lost_from_stamp_gaps": str(stats.lost),
         "zero_stamp_receive_time": str(stats.zero_stamps),
         "estimator_restarts": str(stats.restarts),
+        "timeline_resyncs": str(stats.timeline_resyncs),
         "bounded_solves": str(stats.bounded),
         "saturated_solves": str(stats.saturated),
         "infeasible_solves": str(stats.best_effort),

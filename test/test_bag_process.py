@@ -679,3 +679,22 @@ def test_no_processed_sample_writes_the_bag_but_no_table(tmp_path, capsys):
     got = read_bag(tmp_path / "out")
     assert len(got["/joint_states"]) == 5 and "/stability" not in got
     assert temp_leftovers(tmp_path) == []
+
+
+def test_temporary_folders_of_killed_runs_are_removed_by_the_next_run(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from shoulder_ros.bag.writer import TEMP_PREFIX, AtomicOutput
+
+    # a folder left by a process that no longer exists, and one of a live process
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    stale = tmp_path / f"{TEMP_PREFIX}{int(dead.stdout)}-abc"
+    (stale / "out").mkdir(parents=True)
+    live = tmp_path / f"{TEMP_PREFIX}{os.getpid()}-def"
+    live.mkdir()
+    with AtomicOutput(tmp_path / "result") as out:
+        out.path.mkdir()
+        out.commit()
+    assert not stale.exists() and live.exists() and (tmp_path / "result").is_dir()

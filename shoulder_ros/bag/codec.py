@@ -6,19 +6,24 @@ types, registered from the ``.msg`` text of the package (:mod:`shoulder_ros.inte
 rosbags messages by walking the store's field definitions: fields missing from the dictionary
 take their default (zero, false, empty), unknown keys and wrong lengths are errors naming the
 field, so a mismatch between the dictionaries and the message definitions cannot pass unseen.
+:func:`serialize` writes the CDR bytes of such a dictionary with a writer compiled once per
+type (:func:`cdr_writer`, about five times faster than building the rosbags message), the very
+bytes rosbags writes, and falls back to :func:`build` for anything it does not take as it is.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import struct
 import weakref
 from typing import Any
 
 import numpy as np
 from rosbags.interfaces import Nodetype
 
-__all__ = ["typestore", "build", "serialize", "deserialize", "plain", "known_type", "ensure_type", "MessageBuildError"]
+__all__ = ["typestore", "build", "serialize", "cdr_writer", "deserialize", "plain", "known_type", "ensure_type",
+           "MessageBuildError"]
 
 #: numpy dtypes of the numeric ROS base types (arrays of these are numpy arrays in rosbags)
 _DTYPES = {
@@ -226,9 +231,248 @@ def build(typename: str, fields: dict, store=None, where: str | None = None, *, 
 
 
 def serialize(typename: str, fields: dict, store=None, *, finite: bool = True) -> bytes:
-    """CDR bytes (little endian, as rosbag2 stores them) of a message given as a plain dict."""
+    """CDR bytes (little endian, as rosbag2 stores them) of a message given as a plain dict.
+
+    Plain Python values (float, int, bool, str, lists, nested dicts) go through a writer
+    compiled once per type (:func:`cdr_writer`); anything else (numpy values, a value that
+    needs converting, an invalid field) takes the path of :func:`build` and rosbags'
+    serialiser, which gives the same bytes or the error naming the field.
+    """
     store = typestore() if store is None else store
+    try:
+        return cdr_writer(typename, store)(fields, finite)
+    except _Slow:
+        pass
     return bytes(store.serialize_cdr(build(typename, fields, store, finite=finite), typename))
+
+
+# -- fast CDR writer ---------------------------------------------------------------------------
+# Byte for byte what rosbags' serialize_cdr writes for the message build() makes (tests compare
+# both): little-endian classic CDR after the 4-byte encapsulation header, each primitive aligned
+# to its size (8 at most) relative to the end of the header, strings and sequences prefixed by
+# a uint32 (string length including the terminating NUL), no padding after the last field.
+#
+# The writer of a type is Python source generated once from the type store's field
+# definitions: nested messages are inlined, and runs of fixed-size fields whose alignment is
+# known when the code is generated are packed by one struct call. A value the fast path does not
+# take as it is (not exactly a Python float where a float is expected, a numpy array, a
+# non-finite float, an unknown key, a wrong length, an integer out of range) raises _Slow, and
+# serialize() then takes the checked path.
+
+_HEADER_LE = b"\x00\x01\x00\x00"
+_PAD = tuple(bytes(k) for k in range(8))
+_PRIMITIVES = {  # base type -> (struct code, size)
+    "bool": ("?", 1), "byte": ("B", 1), "char": ("B", 1), "octet": ("B", 1), "int8": ("b", 1), "uint8": ("B", 1),
+    "int16": ("h", 2), "uint16": ("H", 2), "int32": ("i", 4), "uint32": ("I", 4), "int64": ("q", 8),
+    "uint64": ("Q", 8), "float32": ("f", 4), "float64": ("d", 8),
+}
+_WRITERS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()  # store -> {typename: writer}
+
+
+class _Slow(Exception):
+    """The fast writer does not take this value: use the checked path."""
+
+
+def cdr_writer(typename: str, store=None):
+    """The compiled writer of ``typename``: ``write(fields, finite=True) -> bytes``.
+
+    It raises an internal exception for values it does not take as they are, which
+    :func:`serialize` answers with the checked path. Compiled once per type and type store.
+    """
+    store = typestore() if store is None else store
+    writers = _WRITERS.get(store)
+    if writers is None:
+        writers = _WRITERS[store] = {}
+    write = writers.get(typename)
+    if write is None:
+        if typename not in store.fielddefs:
+            raise MessageBuildError(f"{typename}: unknown message type {typename!r}")
+        write = writers[typename] = _CdrCodegen(store).compile(typename)
+    return write
+
+
+def _array_struct(cache: dict, code: str, n: int) -> struct.Struct:
+    s = cache.get(n)
+    if s is None:
+        s = cache[n] = struct.Struct(f"<{n}{code}")
+    return s
+
+
+class _CdrCodegen:
+    """Generates the source of one type's writer (see the comment above)."""
+
+    def __init__(self, store):
+        self.store = store
+        self.lines: list[str] = []
+        self.ns = {"_Slow": _Slow, "PAD": _PAD, "isfinite": math.isfinite, "bytearray": bytearray,
+                   "bytes": bytes, "len": len, "type": type, "float": float, "int": int, "str": str, "dict": dict,
+                   "list": list, "tuple": tuple, "_array_struct": _array_struct, "struct": struct}
+        self.count = 0
+        self.modulus, self.residue = 8, 0  # offset after the header, as far as known: residue mod modulus
+        self.pending: list[tuple[str, str]] = []  # (struct codes, expression) of the current fixed run
+
+    # -- helpers --------------------------------------------------------------------------------
+    def name(self, prefix: str) -> str:
+        self.count += 1
+        return f"{prefix}{self.count}"
+
+    def const(self, prefix: str, value) -> str:
+        n = self.name(prefix)
+        self.ns[n] = value
+        return n
+
+    def emit(self, line: str, depth: int):
+        self.lines.append("    " * depth + line)
+
+    def flush(self, depth: int):
+        if not self.pending:
+            return
+        fmt = "<" + "".join(c for c, _ in self.pending)
+        args = ", ".join(e for _, e in self.pending if e)
+        self.emit(f"buf += {self.const('S', struct.Struct(fmt))}.pack({args})", depth)
+        self.pending = []
+
+    def align(self, size: int, depth: int):
+        """Pad for a value of ``size`` bytes: statically when the offset is known well enough."""
+        if size == 1:
+            return
+        if size <= self.modulus:
+            pad = (-self.residue) % size
+            if pad:
+                self.pending.append(("x" * pad, ""))
+                self.residue = (self.residue + pad) % self.modulus
+        else:
+            self.flush(depth)
+            self.emit(f"p = (4 - len(buf)) & {size - 1}", depth)
+            self.emit("if p:", depth)
+            self.emit("buf += PAD[p]", depth + 1)
+            self.modulus, self.residue = size, 0
+
+    def fixed(self, code: str, size: int, expr: str, depth: int):
+        self.align(size, depth)
+        self.pending.append((code, expr))
+        self.residue = (self.residue + size) % self.modulus
+
+    def unknown_offset(self, modulus: int = 1):
+        self.modulus, self.residue = modulus, 0
+
+    # -- generation -----------------------------------------------------------------------------
+    def compile(self, typename: str):
+        self.emit("def write(d, finite=True):", 0)
+        self.emit("buf = bytearray(HEADER)", 1)
+        self.ns["HEADER"] = _HEADER_LE
+        self.emit("try:", 1)
+        self.message(typename, "d", 2)
+        self.flush(2)
+        self.emit("except (struct.error, OverflowError):", 1)
+        self.emit("    raise _Slow from None", 1)
+        self.emit("return bytes(buf)", 1)
+        source = "\n".join(self.lines) + "\n"
+        exec(compile(source, f"<cdr writer of {typename}>", "exec"), self.ns)  # noqa: S102 - generated here
+        write = self.ns["write"]
+        write.source = source
+        return write
+
+    def message(self, typename: str, d: str, depth: int):
+        fields = self.store.fielddefs[typename][1]
+        names = self.const("N", frozenset(name for name, _ in fields))
+        self.emit(f"if type({d}) is not dict or not {names}.issuperset({d}):", depth)
+        self.emit("    raise _Slow", depth)
+        for name, node in fields:
+            v = self.name("v")
+            default = self.const("D", _default_plain(self.store, node))
+            self.emit(f"{v} = {d}.get({name!r}, {default})", depth)
+            self.value(node, v, depth)
+
+    def value(self, node, v: str, depth: int):
+        kind, detail = node
+        if kind == Nodetype.NAME:
+            self.message(detail, v, depth)
+        elif kind == Nodetype.BASE:
+            self.base(detail[0], v, depth)
+        else:
+            (elem_kind, elem_detail), length = detail
+            fixed = kind == Nodetype.ARRAY
+            self.emit(f"if (type({v}) is not list and type({v}) is not tuple) or "
+                      + (f"len({v}) != {length}:" if fixed else f"len({v}) > {length}:" if length else "False:"),
+                      depth)
+            self.emit("    raise _Slow", depth)
+            if elem_kind == Nodetype.BASE and elem_detail[0] in _PRIMITIVES:
+                self.primitive_array(elem_detail[0], v, length if fixed else None, depth)
+            else:
+                if not fixed:
+                    self.fixed("I", 4, f"len({v})", depth)
+                self.flush(depth)
+                item = self.name("i")
+                self.emit(f"for {item} in {v}:", depth)
+                self.unknown_offset()
+                self.value((elem_kind, elem_detail), item, depth + 1)
+                self.flush(depth + 1)
+                self.unknown_offset()
+
+    def base(self, basetype: str, v: str, depth: int):
+        if basetype == "string":
+            b = self.name("b")
+            self.emit(f"if type({v}) is not str:", depth)
+            self.emit("    raise _Slow", depth)
+            self.emit(f"{b} = {v}.encode()", depth)
+            self.fixed("I", 4, f"len({b}) + 1", depth)
+            self.flush(depth)
+            self.emit(f"buf += {b}", depth)
+            self.emit("buf += PAD[1]", depth)
+            self.unknown_offset()
+        elif basetype not in _PRIMITIVES:
+            self.emit("raise _Slow", depth)
+        else:
+            code, size = _PRIMITIVES[basetype]
+            self.check_scalar(basetype, v, depth)
+            self.fixed(code, size, v, depth)
+
+    def check_scalar(self, basetype: str, v: str, depth: int):
+        if basetype in _FLOATS:
+            self.emit(f"if type({v}) is not float or (finite and not isfinite({v})):", depth)
+        elif basetype == "bool":
+            self.emit(f"if {v} is not True and {v} is not False:", depth)
+        else:
+            self.emit(f"if type({v}) is not int:", depth)
+        self.emit("    raise _Slow", depth)
+
+    def primitive_array(self, basetype: str, v: str, length, depth: int):
+        code, size = _PRIMITIVES[basetype]
+        x = self.name("x")
+        self.emit(f"for {x} in {v}:", depth)
+        self.check_scalar(basetype, x, depth + 1)
+        if length is not None:  # fixed length: part of the current run
+            if length:
+                self.align(size, depth)
+                self.pending.append((f"{length}{code}", f"*{v}"))
+                self.residue = (self.residue + size * length) % self.modulus
+            return
+        self.fixed("I", 4, f"len({v})", depth)
+        self.flush(depth)
+        self.emit(f"if {v}:", depth)
+        if size > 1:
+            self.emit(f"    p = (4 - len(buf)) & {size - 1}", depth)
+            self.emit("    if p:", depth)
+            self.emit("        buf += PAD[p]", depth)
+        cache = self.const("C", {})
+        self.emit(f"    buf += _array_struct({cache}, {code!r}, len({v})).pack(*{v})", depth)
+        self.unknown_offset(min(4, size))
+
+
+def _default_plain(store, node):
+    """The default value of a field as the plain (immutable) value the fast writer takes."""
+    kind, detail = node
+    if kind == Nodetype.BASE:
+        basetype = detail[0]
+        return "" if basetype in ("string", "wstring") else False if basetype == "bool" else \
+            0 if basetype in _INTS else 0.0
+    if kind == Nodetype.NAME:
+        return {}
+    (elem_kind, elem_detail), length = detail
+    if kind == Nodetype.ARRAY:
+        return (_default_plain(store, (elem_kind, elem_detail)),) * length
+    return ()
 
 
 def deserialize(raw, typename: str, store=None):

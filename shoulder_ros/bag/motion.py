@@ -45,7 +45,7 @@ def write_motion_bag(path, t, q, *, topic: str = "/joint_states", joint_names=No
     store = typestore()
     out = AtomicOutput(Path(path), overwrite=overwrite)
     with out:
-        with BagWriter(out.path, storage=storage, version=version, store=store) as writer:
+        with BagWriter(out.path, storage=storage, version=version, store=store, shown_as=out.final) as writer:
             writer.add_topic(topic, "sensor_msgs/msg/JointState", qos=[reliable_qos(10)])
             for tk, qk in zip(t, q):
                 stamp = start_ns + int(round(tk * 1e9))

@@ -374,7 +374,8 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
         abs_topic = {rel: t for rel, t, _ in sample_topics}
 
         with bag_out, (csv_out if csv_out is not None else contextlib.nullcontext()):
-            writer = BagWriter(bag_out.path, storage=opts.storage, version=opts.version, store=store).open()
+            writer = BagWriter(bag_out.path, storage=opts.storage, version=opts.version, store=store,
+                               shown_as=bag_out.final).open()
             try:
                 # input topics, in the bag's order; one output connection per input topic name
                 copy_topic = {}

@@ -4,7 +4,8 @@
 output is moved into place with one rename when :meth:`AtomicOutput.commit` is called, and the
 temporary folder is removed whatever happens (error, Ctrl-C). So a run that does not finish
 leaves nothing under the output path, and an existing output replaced with ``overwrite`` stays
-intact until the new one is complete.
+intact until the new one is complete. A run killed outright (SIGKILL, power loss) cannot clean
+up: its temporary folder carries its process id and the next run writing there removes it.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 
 from .errors import OutputError
 
-__all__ = ["AtomicOutput", "BagWriter", "STORAGES", "VERSIONS", "reliable_qos", "TEMP_PREFIX"]
+__all__ = ["AtomicOutput", "BagWriter", "STORAGES", "VERSIONS", "reliable_qos", "TEMP_PREFIX", "remove_stale_partials"]
 
 STORAGES = ("mcap", "sqlite3")
 VERSIONS = (8, 9)
@@ -34,6 +35,34 @@ def describe_os_error(err: OSError, path) -> str:
     if err.errno == errno.EROFS:
         return f"{path} is on a read-only file system"
     return f"cannot write {path}: {err.strerror or err}"
+
+
+def remove_stale_partials(folder) -> list:
+    """Remove temporary folders left in ``folder`` by runs that were killed (their process is gone).
+
+    The folders are named ``TEMP_PREFIX<pid>-...``; one whose process still runs is kept.
+    Returns the removed paths.
+    """
+    removed = []
+    try:
+        entries = list(Path(folder).glob(TEMP_PREFIX + "*"))
+    except OSError:
+        return removed
+    for entry in entries:
+        pid_text = entry.name[len(TEMP_PREFIX):].split("-", 1)[0]
+        if not pid_text.isdigit() or not entry.is_dir():
+            continue
+        pid = int(pid_text)
+        try:
+            os.kill(pid, 0)
+            continue  # that run is still going
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            continue  # another user's live process
+        shutil.rmtree(entry, ignore_errors=True)
+        removed.append(entry)
+    return removed
 
 
 class AtomicOutput:
@@ -59,8 +88,9 @@ class AtomicOutput:
 
     def __enter__(self) -> "AtomicOutput":
         self.check()
+        remove_stale_partials(self.final.parent)
         try:
-            self._tmpdir = Path(tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=self.final.parent))
+            self._tmpdir = Path(tempfile.mkdtemp(prefix=f"{TEMP_PREFIX}{os.getpid()}-", dir=self.final.parent))
         except OSError as err:
             raise OutputError(describe_os_error(err, self.final)) from err
         return self
@@ -113,10 +143,11 @@ class BagWriter:
     A connection is named by its topic, or by the ``key`` given to ``add_topic`` (for a topic
     that carries several types). Counts the messages written per topic. ``storage`` is ``mcap``
     or ``sqlite3``, ``version`` the rosbag2 metadata version (8: readable by rosbag2 of ROS 2
-    Jazzy; 9: Kilted and later).
+    Jazzy; 9: Kilted and later). ``shown_as``: the path error messages name (the final output
+    when ``path`` is a temporary location).
     """
 
-    def __init__(self, path, *, storage: str = "mcap", version: int = 8, store=None):
+    def __init__(self, path, *, storage: str = "mcap", version: int = 8, store=None, shown_as=None):
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         if storage not in STORAGES:
@@ -125,6 +156,7 @@ class BagWriter:
             raise ValueError(f"bag version must be 8 or 9, got {version!r}")
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
         self.path = Path(path)
+        self.shown_as = Path(shown_as) if shown_as is not None else self.path  # the path errors name
         self._writer = Writer(self.path, version=version, storage_plugin=plugin)
         self._store = store
         self._connections: dict[str, object] = {}
@@ -135,7 +167,7 @@ class BagWriter:
         try:
             self._writer.open()
         except OSError as err:
-            raise OutputError(describe_os_error(err, self.path)) from err
+            raise OutputError(describe_os_error(err, self.shown_as)) from err
         return self
 
     def __enter__(self) -> "BagWriter":
@@ -182,14 +214,14 @@ class BagWriter:
         try:
             self._writer.write(conn, int(log_ns), raw)
         except OSError as err:
-            raise OutputError(describe_os_error(err, self.path)) from err
+            raise OutputError(describe_os_error(err, self.shown_as)) from err
         self.counts[conn.topic] += 1
 
     def close(self) -> None:
         try:
             self._writer.close()
         except OSError as err:
-            raise OutputError(describe_os_error(err, self.path)) from err
+            raise OutputError(describe_os_error(err, self.shown_as)) from err
 
     def abort(self) -> None:
         with contextlib.suppress(Exception):

@@ -9,6 +9,14 @@ and the key: a drift between the dictionaries and the ``.msg`` definitions shows
 
 The field plan of each message class (which fields are nested messages, sequences of
 messages or bytes) is worked out once from ``get_fields_and_field_types()`` and cached.
+
+The per-sample topics take a faster path: :func:`cdr_serializer` gives the CDR bytes of a
+dictionary directly (the writer the bag tools use, :func:`shoulder_ros.bag.codec.serialize`),
+which rclpy publishes as they are (``Publisher.publish(bytes)``), so the live node sends the
+very bytes that ``bag process`` writes. Before a type is published this way its bytes are
+checked once against this installation's ROS type support (a probe message with every field
+set must decode to what a subscriber decodes from the message :func:`to_message` builds); a
+type that fails the check keeps the :func:`to_message` path.
 """
 
 from __future__ import annotations
@@ -17,7 +25,7 @@ import importlib
 import re
 from typing import Any
 
-__all__ = ['MessageFieldError', 'message_class', 'to_message', 'fill_message']
+__all__ = ['MessageFieldError', 'message_class', 'to_message', 'fill_message', 'cdr_serializer', 'probe_fields']
 
 # kinds of field in a plan
 _VALUE, _MESSAGE, _MESSAGE_SEQUENCE, _OCTET, _OCTETS = range(5)
@@ -100,3 +108,73 @@ def fill_message(msg: Any, fields: dict) -> Any:
 def to_message(type_name: str, fields: dict) -> Any:
     """A new rclpy message of ``type_name`` (``'pkg/msg/Name'``) filled from ``fields``."""
     return fill_message(message_class(type_name)(), fields)
+
+
+# -- CDR bytes for the publishers ----------------------------------------------------------------
+_serializers: dict[str, Any] = {}
+
+
+def probe_fields(type_name: str, store=None) -> dict:
+    """A dictionary of ``type_name`` with every field set to a non-default value.
+
+    Floats 1.25 + k, integers 3, bools True, strings of two characters (one non-ASCII), two
+    elements in every unbounded sequence; used to check a serialiser against the type support.
+    """
+    from rosbags.interfaces import Nodetype
+
+    from ..bag.codec import typestore
+
+    store = typestore() if store is None else store
+    counter = [0]
+
+    def value(node):
+        kind, detail = node
+        if kind == Nodetype.NAME:
+            return {name: value(sub) for name, sub in store.fielddefs[detail][1]}
+        if kind == Nodetype.BASE:
+            base = detail[0]
+            counter[0] += 1
+            if base in ('string', 'wstring'):
+                return 'a\u00e9'
+            if base == 'bool':
+                return True
+            if base in ('float32', 'float64'):
+                return 1.25 + counter[0]
+            return 3
+        (elem_kind, elem_detail), length = detail
+        n = length if kind == Nodetype.ARRAY else min(2, length) if length else 2
+        return [value((elem_kind, elem_detail)) for _ in range(n)]
+
+    return value((Nodetype.NAME, type_name))
+
+
+def cdr_serializer(type_name: str):
+    """``fields -> bytes`` for ``'pkg/msg/Name'``, or None when its bytes fail the type-support check.
+
+    The function raises :class:`shoulder_ros.bag.codec.MessageBuildError` (a ValueError) naming
+    the field for a dictionary that does not fit the definition, as :func:`to_message` raises
+    :class:`MessageFieldError`. Checked and cached once per type (see the module docstring).
+    """
+    if type_name in _serializers:
+        return _serializers[type_name]
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from ..bag.codec import known_type, serialize, typestore
+
+    store = typestore()
+    ok = False
+    if known_type(type_name, store):
+        probe = probe_fields(type_name, store)
+        try:
+            cls = message_class(type_name)
+            # what a subscriber decodes from these bytes, and from the rclpy message
+            ok = deserialize_message(serialize(type_name, probe, store), cls) == \
+                deserialize_message(serialize_message(to_message(type_name, probe)), cls)
+        except Exception:  # noqa: BLE001 - any disagreement means: keep the checked rclpy path
+            ok = False
+
+    def fn(fields, _type=type_name, _store=store):
+        return serialize(_type, fields, _store)
+
+    _serializers[type_name] = fn if ok else None
+    return _serializers[type_name]

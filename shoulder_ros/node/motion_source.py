@@ -53,6 +53,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..model.stream import DEFAULT_JOINT_NAMES
+from .startup import init_or_report
 from ..model.validation import ConfigError
 from ..motions import MOTIONS, MotionError, builtin_motion, read_motion_csv
 
@@ -217,7 +218,8 @@ class MotionSource(Node):
 
 def main(args=None) -> int:
     """Console script ``motion_source``: runs until the motion ends (or Ctrl-C when looping)."""
-    rclpy.init(args=args)
+    if not init_or_report(args, NODE_NAME):
+        return 2
     node = None
     code = 0
     try:

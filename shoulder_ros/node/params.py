@@ -16,6 +16,11 @@ from earlier to later entries. Their ranges repeat the bounds of the settings (a
 such as rqt_reconfigure show them.
 
 Node parameters (topics, queues, timeouts, frames) are validated here, by :func:`check_value`.
+
+``lock_stability_settings`` (read-only, so only a parameters file or ``-p`` at start can set it)
+makes the warning settings :data:`LOCKABLE` (``threshold_deg``, ``hysteresis_deg``) read-only
+for the life of the node: :func:`is_read_only` says which parameters are, and the node declares
+them so (``ros2 param describe`` shows it; ``ros2 param set`` is refused with a reason).
 """
 
 from __future__ import annotations
@@ -27,8 +32,9 @@ from pathlib import Path
 from ..model.stream import DEFAULT_JOINT_NAMES
 from ..model.validation import ConfigError, as_float, as_vector
 
-__all__ = ['ParamSpec', 'PARAMS', 'PARAMS_BY_NAME', 'NODE_NAME', 'MODEL_SETTING_PARAMS',
-           'check_value', 'node_parameters_from_file', 'model_from_parameters', 'stream_from_parameters']
+__all__ = ['ParamSpec', 'PARAMS', 'PARAMS_BY_NAME', 'NODE_NAME', 'MODEL_SETTING_PARAMS', 'LOCK_PARAM', 'LOCKABLE',
+           'check_value', 'is_read_only', 'node_parameters_from_file', 'model_from_parameters',
+           'stream_from_parameters']
 
 NODE_NAME = 'stability_node'
 
@@ -123,7 +129,12 @@ PARAMS: tuple[ParamSpec, ...] = (
     _p('stability_demand', BOOL, None, 'Compute the stability demand (the extra effort of keeping the '
        'force inside the region; one more solve per sample).', read_only=True,
        setting='stability_demand'),
-    # -- changeable at run time ---------------------------------------------------------------
+    # -- safety: lock the warning settings for the life of the node ---------------------------
+    _p('lock_stability_settings', BOOL, False,
+       'When true, threshold_deg and hysteresis_deg are read-only while the node runs: the values '
+       'given at start (parameters file, -p, or the model file) stay in force and a run-time change '
+       'is refused.', read_only=True),
+    # -- changeable at run time (threshold_deg and hysteresis_deg unless locked) --------------
     _p('threshold_deg', DOUBLE, None, 'Anterior stability margin below which the state becomes '
        'unstable.', read_only=False, range_=(-90.0, 90.0), setting='threshold_deg', unit='deg'),
     _p('hysteresis_deg', DOUBLE, None, 'Margin above the threshold needed to return to stable.',
@@ -146,8 +157,16 @@ PARAMS: tuple[ParamSpec, ...] = (
 
 PARAMS_BY_NAME = {p.name: p for p in PARAMS}
 MODEL_SETTING_PARAMS = tuple(p.name for p in PARAMS if p.setting)
+#: the node parameter that locks the warning settings, and the parameters it makes read-only
+LOCK_PARAM = 'lock_stability_settings'
+LOCKABLE = ('threshold_deg', 'hysteresis_deg')
 #: a wrench_point farther than this from the joint centre is refused [m]
 MAX_WRENCH_POINT_M = 2.0
+
+
+def is_read_only(name: str, locked: bool) -> bool:
+    """Whether parameter ``name`` is read-only at run time, with the lock set to ``locked``."""
+    return PARAMS_BY_NAME[name].read_only or (bool(locked) and name in LOCKABLE)
 
 
 def check_value(name: str, value):
@@ -185,6 +204,8 @@ def check_value(name: str, value):
         return as_float(value, name, source=src, minimum=lo, maximum=hi, strict_min=spec.strict_min)
     if spec.type == STRING and not isinstance(value, str):
         raise ConfigError(f'{name} must be a string, got {value!r}')
+    if spec.type == BOOL and not isinstance(value, bool):
+        raise ConfigError(f'{name} must be true or false, got {value!r}')
     return value
 
 

@@ -28,6 +28,7 @@ import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -37,9 +38,10 @@ from ..model import ShoulderModel
 from ..model.stream import Rejection, StabilityStream
 from ..model.validation import ConfigError
 from .. import outputs
-from .messages import message_class, to_message
-from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, NODE_NAME, PARAMS, PARAMS_BY_NAME, STRING_ARRAY,
-                     ParamSpec, check_value)
+from .messages import cdr_serializer, message_class, to_message
+from .startup import init_or_report
+from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, LOCK_PARAM, NODE_NAME, PARAMS, PARAMS_BY_NAME, STRING_ARRAY,
+                     ParamSpec, check_value, is_read_only)
 
 __all__ = ['StabilityNode', 'main', 'INPUT_QOS', 'OUTPUT_QOS']
 
@@ -64,9 +66,11 @@ def joint_states_qos(depth: int) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=spec.description + (f' [{spec.unit}]' if spec.unit else ''),
-                            read_only=spec.read_only)
+def _descriptor(spec: ParamSpec, locked: bool = False) -> ParameterDescriptor:
+    """The descriptor of ``spec``; ``locked``: made read-only by lock_stability_settings."""
+    d = ParameterDescriptor(description=spec.description + (f' [{spec.unit}]' if spec.unit else '')
+                            + (f' Locked read-only by {LOCK_PARAM}.' if locked else ''),
+                            read_only=spec.read_only or locked)
     if spec.range is not None and spec.type == DOUBLE:
         d.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]),
                                                      to_value=float(spec.range[1]), step=0.0)]
@@ -122,7 +126,7 @@ class StabilityNode(Node):
         self.stability_error = None
         for topic, type_name in outputs.TOPICS.items():
             try:
-                self._pubs[topic] = self.create_publisher(message_class(type_name), topic, OUTPUT_QOS)
+                self._pubs[topic] = self._output_publisher(message_class(type_name), topic)
             except Exception as err:  # noqa: BLE001 - only shoulder_msgs may be missing
                 if not type_name.startswith('shoulder_msgs/'):
                     raise
@@ -132,10 +136,12 @@ class StabilityNode(Node):
                 f'shoulder_msgs is not available ({self.stability_error}): the {outputs.STABILITY_TOPIC!r} '
                 'topic is off; every standard topic is published. Build the interface package '
                 '(make msgs, or colcon build) to enable it.')
-        self._markers_pub = self.create_publisher(message_class(outputs.MARKERS_TYPE), outputs.MARKERS_TOPIC,
-                                                  OUTPUT_QOS)
-        self._diag_pub = self.create_publisher(message_class(outputs.DIAGNOSTICS_TYPE), outputs.DIAGNOSTICS_TOPIC,
-                                               OUTPUT_QOS)
+        # per-sample messages go out as CDR bytes (the bag tools' writer, checked once against the
+        # type support); a type whose check fails keeps the rclpy message path
+        self._encoders = {type_name: self._encoder(type_name)
+                          for type_name in {*outputs.TOPICS.values(), outputs.MARKERS_TYPE}}
+        self._markers_pub = self._output_publisher(message_class(outputs.MARKERS_TYPE), outputs.MARKERS_TOPIC)
+        self._diag_pub = self._output_publisher(message_class(outputs.DIAGNOSTICS_TYPE), outputs.DIAGNOSTICS_TOPIC)
 
         # -- inputs -------------------------------------------------------------------------
         from geometry_msgs.msg import WrenchStamped
@@ -159,13 +165,15 @@ class StabilityNode(Node):
         self.get_logger().info(
             f'ready: joint_states {list(self._stream.joint_names)} (queue {self._declared["queue_depth"]}), '
             f'{s.side} shoulder, {s.body_mass_kg:g} kg, gravity {list(s.gravity_direction)}, rate cut-off '
-            f'{s.cutoff_hz:g} Hz, threshold {s.threshold_deg:g} deg (hysteresis {s.hysteresis_deg:g} deg), '
+            f'{s.cutoff_hz:g} Hz, threshold {s.threshold_deg:g} deg (hysteresis {s.hysteresis_deg:g} deg'
+            f'{", locked" if self._declared[LOCK_PARAM] else ""}), '
             f'stability topic {"on" if self.stability_error is None else "off"}')
 
     # -- parameters -------------------------------------------------------------------------
     def _declare(self, spec: ParamSpec, default):
         try:
-            value = self.declare_parameter(spec.name, default, _descriptor(spec)).value
+            locked = is_read_only(spec.name, self._declared.get(LOCK_PARAM, False)) and not spec.read_only
+            value = self.declare_parameter(spec.name, default, _descriptor(spec, locked)).value
         except ParameterException as err:
             raise ConfigError(f'parameter {spec.name}: {err}') from err
         if spec.type in (DOUBLE_ARRAY, STRING_ARRAY):
@@ -229,7 +237,7 @@ class StabilityNode(Node):
                 spec = PARAMS_BY_NAME.get(p.name)
                 if spec is None:
                     continue  # use_sim_time and other parameters rclpy declares
-                if spec.read_only:
+                if is_read_only(p.name, self._declared[LOCK_PARAM]):
                     return SetParametersResult(successful=False, reason=f'{p.name} is read-only')
                 if spec.setting is not None:
                     settings[spec.setting] = p.value
@@ -285,7 +293,16 @@ class StabilityNode(Node):
         wait-set overhead per sample (a few hundred microseconds in rclpy), which doubles the
         sustainable input rate. The batch is bounded so that the other callbacks (hand_load,
         interaction_wrench, ~/reset, parameters, diagnostics) wait at most DRAIN_BATCH samples.
+        Hand loads and interaction wrenches already received are applied before each sample:
+        when the node has fallen behind (a stall of the machine, a burst), a wrench published
+        before a sample would otherwise wait behind it in the executor, and the sample would be
+        computed without it (unlike ``bag process``, which reads both in log-time order).
         """
+        if self._drain:
+            try:
+                self._take_pending_loads()
+            except (AttributeError, TypeError) as err:  # an rclpy without this take interface
+                self._no_drain(err)
         self._process_sample(msg)
         if self._drain:
             sub = self._joint_sub
@@ -295,10 +312,24 @@ class StabilityNode(Node):
                         taken = sub.handle.take_message(sub.msg_type, sub.raw)
                     if taken is None:
                         break
+                    self._take_pending_loads()
                     self._process_sample(taken[0])
             except (AttributeError, TypeError) as err:  # an rclpy without this take interface
-                self._drain = False
-                self.get_logger().info(f'queued samples are taken one per executor cycle ({err})')
+                self._no_drain(err)
+
+    def _take_pending_loads(self) -> None:
+        """Apply the hand_load and interaction_wrench messages waiting in their queues (bounded)."""
+        for sub, callback in ((self._hand_sub, self._on_hand_load), (self._wrench_sub, self._on_wrench)):
+            for _ in range(DRAIN_BATCH):
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                callback(taken[0])
+
+    def _no_drain(self, err) -> None:
+        self._drain = False
+        self.get_logger().info(f'queued samples are taken one per executor cycle ({err})')
 
     def _process_sample(self, msg) -> None:
         now = self._now_ns()
@@ -318,15 +349,11 @@ class StabilityNode(Node):
                                           'receive time instead (counted in the diagnostics)')
         self._note_lapse('hand_load', st.hand_load_lapsed > lapsed_before[0])
         self._note_lapse('interaction_wrench', st.wrench_lapsed > lapsed_before[1])
-        try:
-            messages = [(self._pubs.get(topic), to_message(type_name, fields))
+        pubs, encoders = self._pubs, self._encoders
+        try:  # every message of the sample is built before the first is published: all or none
+            messages = [(pubs[topic], encoders[type_name](fields))
                         for topic, type_name, fields in outputs.sample_messages(out, self._frame_id, self._mode)
-                        if topic in self._pubs]
-            marker = None
-            if self._marker_period_ns is not None and (
-                    self._last_marker_ns is None or mono - self._last_marker_ns >= self._marker_period_ns):
-                marker = to_message(outputs.MARKERS_TYPE,
-                                    outputs.marker_array(out, self._model.anatomy, self._frame_id))
+                        if topic in pubs]
         except Exception as err:  # noqa: BLE001 - a conversion bug must not stop the node
             self._output_errors += 1
             self.get_logger().error(f'cannot build the output messages ({type(err).__name__}: {err}); '
@@ -335,10 +362,40 @@ class StabilityNode(Node):
         for pub, message in messages:
             pub.publish(message)
         self._published += 1
-        if marker is not None:
+        # markers (rate limited) after the per-sample topics, so that they never delay them
+        if self._marker_period_ns is not None and (
+                self._last_marker_ns is None or mono - self._last_marker_ns >= self._marker_period_ns):
+            try:
+                marker = encoders[outputs.MARKERS_TYPE](
+                    outputs.marker_array(out, self._model.anatomy, self._frame_id))
+            except Exception as err:  # noqa: BLE001 - as above
+                self._output_errors += 1
+                self.get_logger().error(f'cannot build the markers ({type(err).__name__}: {err}); not published '
+                                        '(counted in output_errors)', throttle_duration_sec=1.0)
+                return
             self._last_marker_ns = mono
             self._markers_pub.publish(marker)
             self._markers_published += 1
+
+    def _output_publisher(self, msg_type, topic: str):
+        """A publisher of OUTPUT_QOS without QoS event handlers.
+
+        rclpy adds two event handlers (incompatible QoS, incompatible type) to every publisher by
+        default, and the executor re-adds each to its wait set on every cycle, i.e. for every
+        sample: for the eight output publishers that measured about a third of the executor's
+        cost per cycle. A subscriber with an incompatible QoS or type still reports it on its
+        own side.
+        """
+        return self.create_publisher(msg_type, topic, OUTPUT_QOS,
+                                     event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+    @staticmethod
+    def _encoder(type_name: str):
+        """``fields -> message`` for a publisher: CDR bytes when checked, else an rclpy message."""
+        fn = cdr_serializer(type_name)
+        if fn is not None:
+            return fn
+        return lambda fields, _type=type_name: to_message(_type, fields)
 
     def _note_lapse(self, topic: str, lapsed: bool):
         if lapsed and not self._lapsed[topic]:
@@ -406,7 +463,8 @@ class StabilityNode(Node):
 
 def main(args=None) -> int:
     """Console script ``stability_node`` (Jazzy idiom; Ctrl-C and SIGTERM end it cleanly)."""
-    rclpy.init(args=args)
+    if not init_or_report(args, NODE_NAME):
+        return 2
     node = None
     code = 0
     try:
