@@ -144,3 +144,17 @@ def test_stream_equals_batch_path(model):
     b = model.solve_batch(t, q)
     np.testing.assert_allclose(np.array([o.result.muscle_forces for o in outs]), b.muscle_forces, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(np.array([int(o.result.state) for o in outs]), b.state)
+
+
+def test_a_non_finite_result_is_never_passed_on():
+    # Defence in depth: corrupt a constant of the model so that its outputs turn NaN; the stream
+    # must reject the sample (counted) instead of passing the result on.
+    broken = ShoulderModel.from_config()
+    broken._g_c = (float("nan"), -9.8, 0.0)
+    r = broken.solve_batch(np.arange(3) * 0.01, np.tile([0.1, 0.8, 0.0], (3, 1)))
+    assert not r.finite.any()
+    s = StabilityStream(broken)
+    out = s.process(1 * MS, J, pose(0))
+    assert isinstance(out, Rejection) and out.reason == "non_finite_output"
+    assert s.stats.rejected["non_finite_output"] == 1 and s.stats.processed == 0
+    assert "contact_force" in out.detail

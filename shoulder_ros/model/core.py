@@ -23,7 +23,7 @@ from .config import DEFAULT_MODEL_FILE, Settings, load_model_file
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm
-from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus
+from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus, solve_many
 from .rotations import angular_velocity_from_yxy, matrix_from_yxy, partial_velocities, yxy_from_matrix, yxy_rows
 from .stability import MIN_FORCE, StabilityMonitor, StabilityState, region_polygon
 from .validation import ConfigError, read_yaml
@@ -82,6 +82,7 @@ class Result:
     stability_feasible: np.ndarray  # () bool, bounded forces can keep the force in the stability region
     valid: np.ndarray  # () bool: balanced solve and compressive contact force
     state: np.ndarray  # () StabilityState value (with hysteresis in streams and batches)
+    finite: np.ndarray  # () bool: every number of the sample is finite (checked; always true by design)
     compute_time: np.ndarray  # () s
 
     def __len__(self):
@@ -118,6 +119,13 @@ class Result:
 #: keeps every intermediate value finite. Within them every output is finite.
 INPUT_LIMITS = {"qdot": 1e4, "qddot": 1e7, "omega": 3e4, "alpha": 1e9, "hand_load_kg": 1e4,
                 "external_force": 1e7, "external_moment": 1e6, "external_point": 10.0}
+
+
+#: Slices of the single array holding the numbers of one sample: the twelve vectors of
+#: ``_kernel`` (3 each, the three loci 2 each), then forces, lengths, the two balance angles
+#: (6 each), the muscle directions (18) and eight scalars.
+_SIZES = (3,) * 9 + (2,) * 3 + (6,) * 4 + (18, 8)
+_SAMPLE_LAYOUT = tuple((sum(_SIZES[:i]), sum(_SIZES[:i + 1])) for i in range(len(_SIZES)))
 
 
 def _as_array(x, name, shape_tail=(3,)):
@@ -372,10 +380,11 @@ class ShoulderModel:
             w, a = zero_phase_rates(t, R, self.settings.cutoff_hz, w_meas)
         else:
             dif = self.make_differentiator()
-            w = np.empty((len(t), 3))
-            a = np.empty((len(t), 3))
-            for k in range(len(t)):
-                w[k], a[k] = dif.update(t[k], R[k], None if w_meas is None else w_meas[k])
+            Rl, tl = R.tolist(), t.tolist()
+            wl = [None] * len(tl) if w_meas is None else w_meas.tolist()
+            rates = [dif.update_rows(tk, Rk, wk) for tk, Rk, wk in zip(tl, Rl, wl)]
+            w = np.array([r[0] for r in rates])
+            a = np.array([r[1] for r in rates])
         Rt = np.swapaxes(R, -1, -2)
         w_h = np.einsum("nij,nj->ni", Rt, w)
         a_h = np.einsum("nij,nj->ni", Rt, a)
@@ -420,7 +429,7 @@ class ShoulderModel:
         else:
             paths = [path_components(mtv(R_sh, o), i, self._centre_c, an.head_radius, FLOAT)
                      for o, i in zip(self._origin_rows, self._insertion_rows)]
-            length = np.array([p[0] for p in paths])
+            length = [p[0] for p in paths]
             wrapped = np.array([p[1] for p in paths])
             d = [p[2] for p in paths]
             mom = [p[4] for p in paths]
@@ -446,10 +455,13 @@ class ShoulderModel:
                 f_paper = np.einsum("nij,nj->ni", C, act) + f0g
                 outside = (f_paper @ self._G.T).min(axis=1) < -self._region.tol_feasible * self._body_weight
                 feas[status > SolveStatus.BOUNDED] = False
-                for i in np.flatnonzero(outside & (status <= SolveStatus.BOUNDED)):
-                    act[i], feas[i], demand[i], resid[i], extra = self._region_one(
-                        act[i], int(status[i]), resid[i], A[i], Dn[i], C[i], f0g[i])
-                    qps[i] += extra
+                todo = np.flatnonzero(outside & (status <= SolveStatus.BOUNDED))
+                H = np.einsum("kj,njm->nkm", self._G, C[todo]) / self._body_weight
+                h = -(f0g[todo] @ self._G.T) / self._body_weight
+                for i, n in enumerate(todo):
+                    act[n], feas[n], demand[n], resid[n], extra = self._region_solve(act[n], resid[n], A[n], Dn[n],
+                                                                                     H[i], h[i])
+                    qps[n] += extra
             demand = tuple(demand[:, k][:, None] for k in range(3))
             forces = act * fmax
             fsum = lambda comps, sl: tuple((forces[:, sl] * x[:, sl]).sum(axis=1, keepdims=True) for x in comps)  # noqa: E731
@@ -460,16 +472,18 @@ class ShoulderModel:
         else:
             r = self._solver.solve(A, D)
             act, status, resid, qps = r.a, int(r.status), r.residual, r.qp_solves
-            if self._needs_region:
-                C = np.array([[v[k] * fj for v, fj in zip(dg, self._fmax_list)] for k in range(3)])
-                act, feas, demand, resid, extra = self._region_one(act, status, resid, np.array(A), np.array(D), C,
-                                                                   np.array(mv(R_gh, f0)))
-                qps += extra
-            else:
-                feas, demand = True, (0.0, 0.0, 0.0)
             fl = [a * f for a, f in zip(act.tolist(), self._fmax_list)]
-            forces = np.array(fl)
-            dirs_g = np.array(dg)
+            feas, demand = True, (0.0, 0.0, 0.0)
+            if self._needs_region:
+                f0g = mv(R_gh, f0)
+                f_paper = [f0g[k] + sum(f * v[k] for f, v in zip(fl, dg)) for k in range(3)]
+                C = np.array([[v[k] * fj for v, fj in zip(dg, self._fmax_list)] for k in range(3)])
+                act2, feas, demand, resid, extra = self._region_one(act, status, resid, A, D, C, f0g, f_paper)
+                qps += extra
+                if act2 is not act:
+                    act = act2
+                    fl = [a * f for a, f in zip(act.tolist(), self._fmax_list)]
+            dirs_g = dg
             # resultants of the deltoid (muscles 0-2) and the rotator cuff (3-5), in one pass
             sums = [[0.0] * 3 for _ in range(4)]  # deltoid force, cuff force, deltoid moment, cuff moment
             for j, (f, v, mo) in enumerate(zip(fl, dg, mom)):
@@ -499,8 +513,12 @@ class ShoulderModel:
         dv, dx, dy, _ = locus_of(delt_f)
         ap = m.atan2(f_g[0], -f_g[2])
         si = m.atan2(f_g[1], -f_g[2])
-        m_ap = np.arctan2(dirs_g[..., 0], -dirs_g[..., 2])  # dirs_g: (..., 6, 3)
-        m_si = np.arctan2(dirs_g[..., 1], -dirs_g[..., 2])
+        if batch:
+            m_ap = np.arctan2(dirs_g[..., 0], -dirs_g[..., 2])  # dirs_g: (..., 6, 3)
+            m_si = np.arctan2(dirs_g[..., 1], -dirs_g[..., 2])
+        else:
+            m_ap = [math.atan2(x[0], -x[2]) for x in dirs_g]
+            m_si = [math.atan2(x[1], -x[2]) for x in dirs_g]
         margin = bsa["anterior"] - ap
         # inside the elliptic cone of the balance stability angles (see .stability)
         depth = m.maximum(-f_g[2], MIN_FORCE)
@@ -517,15 +535,25 @@ class ShoulderModel:
                         int(StabilityState.UNKNOWN))
         gh = yxy_rows(R_sh, m)
         vectors = (gh, w, al, D, f_g, cuff_f, cuff_m, delt_f, delt_m, (cx, cy), (rx, ry), (dx, dy))
+        scalars = (mag, ap, si, margin, resid, demand[0], demand[1], demand[2])
         if batch:
             v = [np.hstack(x) for x in vectors]
             sc = lambda x: np.asarray(x)[:, 0] if np.ndim(x) == 2 else np.asarray(x)  # noqa: E731
-        else:  # one array for all the vectors of the sample, the fields are views of it
-            flat = np.array([c for x in vectors for c in x])
-            v, i = [], 0
-            for x in vectors:
-                v.append(flat[i:i + len(x)])
-                i += len(x)
+            finite = np.all(np.isfinite(np.hstack(v + [forces, length, m_ap, m_si, dirs_g.reshape(len(forces), -1)]
+                                                  + [np.reshape(x, (-1, 1)) for x in scalars])), axis=1)
+        else:
+            # every number of the sample in one array: one finiteness check, and the vector
+            # fields are views of it
+            values = [c for x in vectors for c in x]
+            for x in (fl, length, m_ap, m_si):
+                values.extend(x)
+            for x in dirs_g:
+                values.extend(x)
+            values.extend(scalars)
+            flat = np.array(values)
+            v = [flat[a:b] for a, b in _SAMPLE_LAYOUT]
+            forces, length, m_ap, m_si, dirs_g = v[12], v[13], v[14], v[15], v[16].reshape(6, 3)
+            finite = bool(np.isfinite(flat).all())
             sc = lambda x: x  # noqa: E731
         return Result(
             humerothoracic=q_ht, glenohumeral=v[0], omega=v[1], alpha=v[2], hand_load_kg=sc(hl),
@@ -540,22 +568,31 @@ class ShoulderModel:
             deltoid_moment=v[8], deltoid_locus_valid=sc(dv), deltoid_locus=v[11],
             stability_demand=sc(demand[0]), stability_demand_cuff=sc(demand[1]), stability_demand_deltoid=sc(demand[2]),
             stability_feasible=sc(feas_c), valid=sc(valid),
-            state=sc(state), compute_time=0.0)
+            state=sc(state), finite=finite, compute_time=0.0)
 
-    def _region_one(self, act, status, resid, A, D, C, f0g):
-        """The load-sharing mode and the stability demand for one sample (numpy arrays).
+    def _region_one(self, act, status, resid, A, D, C, f0g, f_paper):
+        """The load-sharing mode and the stability demand for one sample.
 
-        Returns (activations, region feasible, (demand, cuff share, deltoid share) [Pa^2],
-        moment residual, extra OSQP solves).
+        ``f_paper``: the contact force of the paper solution ``act`` (glenoid frame); ``A``, ``D``,
+        ``f0g`` may be lists. Returns (activations, region feasible, (demand, cuff share,
+        deltoid share) [Pa^2], moment residual, extra solves); the activations are ``act``
+        itself when the paper solution stands.
         """
         zero = (0.0, 0.0, 0.0)
         if status > SolveStatus.BOUNDED:  # the moment balance itself is impossible
             return act, False, zero, resid, 0
         G = self._G
-        if (G @ (C @ act + f0g)).min() >= -self._region.tol_feasible * self._body_weight:
+        if (G @ f_paper).min() >= -self._region.tol_feasible * self._body_weight:
             return act, True, zero, resid, 0  # the paper solution already keeps the force inside
-        H = (G @ C) / self._body_weight
-        h = -(G @ f0g) / self._body_weight
+        A, D, f0g = np.asarray(A, dtype=float), np.asarray(D, dtype=float), np.asarray(f0g, dtype=float)
+        return self._region_solve(act, resid, A, D, (G @ C) / self._body_weight, -(G @ f0g) / self._body_weight)
+
+    def _region_solve(self, act, resid, A, D, H, h):
+        """The mode's solution and the demand for a paper solution ``act`` outside the region.
+
+        ``H a >= h`` is the region polygon in normalised forces (see RegionLoadSharing).
+        Returns what :meth:`_region_one` returns.
+        """
         solves = 0
         cons = None
         if self._mode == "constrained" or self.settings.stability_demand:
@@ -575,7 +612,7 @@ class ShoulderModel:
                       float(k2 * (sq_c[:3].sum() - sq_p[:3].sum())))
             feasible = cons.feasible
         else:
-            demand, feasible = zero, chosen is not None and chosen.feasible
+            demand, feasible = (0.0, 0.0, 0.0), chosen is not None and chosen.feasible
         if self._mode == "paper" or chosen is None or chosen.a is None:
             return act, feasible, demand, resid, solves
         r = A @ chosen.a - D
@@ -590,22 +627,5 @@ class ShoulderModel:
         return self._mp_cache[1]
 
     def _share(self, A, D):
-        n = A.shape[0]
-        act = np.zeros((n, A.shape[2]))
-        status = np.full(n, int(SolveStatus.CLOSED_FORM), dtype=np.int64)
-        resid = np.zeros(n)
-        qps = np.zeros(n, dtype=np.int64)
-        # Closed form for all samples at once; the QP only where it violates a bound.
-        M = A @ np.swapaxes(A, -1, -2)
-        ok = np.linalg.cond(M) < 1e12
-        cf = np.zeros_like(act)
-        if np.any(ok):
-            lam = np.linalg.solve(M[ok], D[ok][..., None])[..., 0]
-            cf[ok] = np.einsum("nij,ni->nj", A[ok], lam)
-        inb = ok & np.all(cf >= 0.0, axis=-1) & np.all(cf <= 1.0, axis=-1)
-        act[inb] = cf[inb]
-        resid[inb] = np.linalg.norm(np.einsum("nij,nj->ni", A[inb], cf[inb]) - D[inb], axis=-1)
-        for k in np.flatnonzero(~inb):
-            r = self._solver.solve(A[k], D[k])
-            act[k], status[k], resid[k], qps[k] = r.a, int(r.status), r.residual, r.qp_solves
-        return act, status, resid, qps
+        """Load sharing of many samples (vectorised exact active set, per-sample fallback)."""
+        return solve_many(self._solver, A, D)

@@ -37,7 +37,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-__all__ = ["SolveStatus", "LoadSharingResult", "LoadSharingSolver"]
+__all__ = ["SolveStatus", "LoadSharingResult", "LoadSharingSolver", "solve_many", "RegionLoadSharing"]
 
 
 class SolveStatus(enum.IntEnum):
@@ -155,6 +155,18 @@ class LoadSharingSolver:
             out[j] = min(max(g[j], 0.0), 1.0)
         return out
 
+    def _try_active_set(self, Ar, Dl, lower, upper):
+        """A result for the active set (lower, upper) if its exact solution passes KKT and balances D."""
+        x = self._kkt(Ar, Dl, lower, upper)
+        if x is None:
+            return None
+        r = _resid(Ar, x, Dl)
+        if r > self.tol_residual:
+            return None
+        self._active = (lower, upper)
+        status = SolveStatus.BOUNDED if (lower or upper) else SolveStatus.CLOSED_FORM
+        return LoadSharingResult(np.array(x), status, r, 0)
+
     def _refine(self, A, D, a, tol=1e-7, max_iter=12):
         """Exact optimum near OSQP's solution ``a``: a short active-set search from its active set.
 
@@ -238,9 +250,10 @@ class LoadSharingSolver:
     def solve(self, A, D) -> LoadSharingResult:
         """Normalised forces for the moment constraint ``A a = D`` (A: (3, n), D: (3,) N m).
 
-        Order of attempts: the closed form; the exact optimum on the active set of the previous
-        bounded solve, then on the one the closed form suggests (each accepted only if it
-        passes the KKT test, so the result is the unique optimum either way); the feasibility
+        Order of attempts: the exact optimum on the active set of the previous solve; the
+        closed form; the exact optimum on the active set the closed form suggests (each
+        accepted only if it passes the KKT test, so the result is the unique optimum either
+        way, whatever the history); the feasibility
         stage (least residual over the box, DAQP); OSQP on the bounded QP when feasible; the
         best effort otherwise. ``A`` may be an array or three lists (rows). ``qp_solves``
         counts the QP solver calls (OSQP or DAQP) used for this sample.
@@ -248,19 +261,22 @@ class LoadSharingSolver:
         Ar = A.tolist() if isinstance(A, np.ndarray) else A
         Dl = [float(x) for x in D]
         tol = self.tol_residual
+        # The previous sample's active set first (a stream's usual case). Its exact solution is
+        # accepted only if it passes the KKT test, so it is the unique optimum; with no bound
+        # active it is the closed form itself.
+        if self._active is not None:
+            found = self._try_active_set(Ar, Dl, *self._active)
+            if found is not None:
+                return found
         a = self.closed_form(Ar, Dl)
         if a is not None and min(a) >= 0.0 and max(a) <= 1.0:
+            self._active = ((), ())
             return LoadSharingResult(np.array(a), SolveStatus.CLOSED_FORM, _resid(Ar, a, Dl), 0)
-        guesses = [] if self._active is None else [self._active]
         if a is not None:
-            guesses.append((tuple(j for j, x in enumerate(a) if x < 0.0), tuple(j for j, x in enumerate(a) if x > 1.0)))
-        for lower, upper in guesses:
-            x = self._kkt(Ar, Dl, lower, upper)
-            if x is not None:
-                r = _resid(Ar, x, Dl)
-                if r <= tol:
-                    self._active = (lower, upper)
-                    return LoadSharingResult(np.array(x), SolveStatus.BOUNDED, r, 0)
+            found = self._try_active_set(Ar, Dl, tuple(j for j, x in enumerate(a) if x < 0.0),
+                                         tuple(j for j, x in enumerate(a) if x > 1.0))
+            if found is not None:
+                return found
         A = np.array(Ar)
         D = np.array(Dl)
         # Feasibility: the least residual over the box (zero when D can be balanced).
@@ -273,9 +289,16 @@ class LoadSharingSolver:
         if feasible:
             solves += 1
             x = self._solve_balanced(A, D)
+            refined = None if x is None else self._refine(A, D, x)
+            if refined is not None:
+                r = _resid(Ar, refined.tolist(), Dl)
+                if r <= tol:
+                    return LoadSharingResult(refined, SolveStatus.BOUNDED, r, solves)
+            # OSQP's answer could not be made exact: the exact dual active-set solution instead,
+            # so that the result never depends on OSQP's iterates (nor on the warm start)
+            solves += 1
+            x = self._least_stress(A, D, 1e-12 * (1.0 + np.abs(D)))
             if x is not None:
-                refined = self._refine(A, D, x)
-                x = refined if refined is not None else x
                 r = _resid(Ar, x.tolist(), Dl)
                 if r <= tol:
                     return LoadSharingResult(x, SolveStatus.BOUNDED, r, solves)
@@ -285,10 +308,85 @@ class LoadSharingSolver:
         x = self._least_stress(A, D_star, 1e-9 * (1.0 + np.abs(D_star)))
         if x is None:
             x = p
-        r = _resid(Ar, x.tolist(), Dl)
-        if feasible and r <= tol:  # OSQP did not reach the balance: the exact least-stress solution did
-            return LoadSharingResult(x, SolveStatus.BOUNDED, r, solves)
-        return LoadSharingResult(x, SolveStatus.BEST_EFFORT, r, solves)
+        return LoadSharingResult(x, SolveStatus.BEST_EFFORT, _resid(Ar, x.tolist(), Dl), solves)
+
+
+def solve_many(solver: "LoadSharingSolver", A, D, max_iter: int = 12):
+    """:meth:`LoadSharingSolver.solve` for many samples at once: A (N, 3, n), D (N, 3).
+
+    The closed form and an exact active-set search (from the bounds the closed form violates;
+    each step moves the most violating variable into or out of the active set, as
+    :meth:`LoadSharingSolver._refine` does) run vectorised over all samples. A sample is
+    accepted only when its solution passes the KKT test, so it is the unique optimum, the
+    result of the per-sample method up to rounding; the samples left (no exact solution within
+    ``max_iter`` steps, fewer than three free variables, infeasible) go through ``solver.solve``.
+    Returns (a (N, n), status (N,), residual (N,), qp_solves (N,)).
+    """
+    A = np.asarray(A, dtype=float)
+    D = np.asarray(D, dtype=float)
+    N, _, n = A.shape
+    act = np.zeros((N, n))
+    status = np.full(N, int(SolveStatus.BOUNDED), dtype=np.int64)
+    qps = np.zeros(N, dtype=np.int64)
+    slack, tol = 1e-9, solver.tol_residual
+    lower = np.zeros((N, n), dtype=bool)
+    upper = np.zeros((N, n), dtype=bool)
+    todo = np.ones(N, dtype=bool)
+    for it in range(max_iter + 1):
+        idx = np.flatnonzero(todo)
+        if idx.size == 0:
+            break
+        L, U = lower[idx], upper[idx]
+        free = ~(L | U)
+        Ai = A[idx]
+        Af = Ai * free[:, None, :]
+        b = D[idx] - (Ai * U[:, None, :]).sum(axis=-1)
+        M = Af @ np.swapaxes(Af, -1, -2)
+        tr = np.trace(M, axis1=-2, axis2=-1) / 3.0
+        regular = (np.linalg.det(M) > 1e-12 * tr**3) & (free.sum(axis=-1) >= 3)
+        g = np.zeros((idx.size, n))
+        if regular.any():
+            lam = np.linalg.solve(M[regular], b[regular][..., None])[..., 0]
+            g[regular] = np.einsum("kij,ki->kj", Ai[regular], lam)
+        # violation of each variable: primal for the free ones, the multiplier's sign for the bound ones
+        viol = np.where(free, np.maximum(-g, g - 1.0), np.where(L, g, 1.0 - g))
+        worst = viol.argmax(axis=-1)
+        ok = regular & (viol.max(axis=-1) <= slack)
+        if it == 0:  # the closed form: accept where it is inside the bounds, else start from its violations
+            cf_in = ok
+            lower[idx] = regular[:, None] & (g < 0.0)
+            upper[idx] = regular[:, None] & (g > 1.0)
+            ok_idx = idx[cf_in]
+            status[ok_idx] = int(SolveStatus.CLOSED_FORM)
+            act[ok_idx] = np.clip(g[cf_in], 0.0, 1.0)
+            todo[ok_idx] = False
+            todo[idx[~regular]] = False  # singular: per-sample method
+            status[idx[~regular]] = -1
+            continue
+        ok_idx = idx[ok]
+        a = np.where(free[ok], np.clip(g[ok], 0.0, 1.0), np.where(U[ok], 1.0, 0.0))
+        act[ok_idx] = a
+        todo[ok_idx] = False
+        bad = idx[~regular]
+        status[bad] = -1
+        todo[bad] = False
+        # move the most violating variable of the others
+        mv_idx = np.flatnonzero(~ok & regular)
+        rows, cols = idx[mv_idx], worst[mv_idx]
+        was_free = free[mv_idx, cols]
+        go_low = was_free & (g[mv_idx, cols] < 0.0)
+        go_up = was_free & ~go_low
+        lower[rows[go_low], cols[go_low]] = True
+        upper[rows[go_up], cols[go_up]] = True
+        lower[rows[~was_free], cols[~was_free]] = False
+        upper[rows[~was_free], cols[~was_free]] = False
+    status[todo] = -1
+    resid = np.linalg.norm(np.einsum("nij,nj->ni", A, act) - D, axis=-1)
+    status[(status >= 0) & (resid > tol)] = -1
+    for k in np.flatnonzero(status < 0):
+        r = solver.solve(A[k], D[k])
+        act[k], status[k], resid[k], qps[k] = r.a, int(r.status), r.residual, r.qp_solves
+    return act, status, resid, qps
 
 
 def _gram(Ar, idx):

@@ -119,17 +119,6 @@ class StreamStats:
         return n / window_s
 
 
-def _finite(res: Result) -> bool:
-    """True when every published number of a single-sample result is finite."""
-    vec = np.concatenate([res.muscle_forces, res.contact_force, res.rotator_cuff_force, res.rotator_cuff_moment,
-                          res.deltoid_force, res.deltoid_moment, res.muscle_anterior_angles, res.contact_locus,
-                          res.rotator_cuff_locus, res.deltoid_locus, res.glenohumeral, res.muscle_stresses])
-    return bool(np.isfinite(vec).all()) and all(math.isfinite(float(x)) for x in (
-        res.anterior_angle, res.superior_angle, res.anterior_margin, res.contact_force_magnitude,
-        res.contact_force_bw, res.moment_residual, res.stability_demand, res.stability_demand_cuff,
-        res.stability_demand_deltoid))
-
-
 class _Latest:
     """Timestamped values of an auxiliary input; the latest at or before a stamp, with a timeout."""
 
@@ -265,6 +254,7 @@ class StabilityStream:
             raise ValueError(f"gap_factor must be > 1, got {gap_factor!r}")
         self.model = model
         self.joint_names = names
+        self._names_list = list(names)
         self.set_aux_timeout(aux_timeout_s)
         self.wrench_frame = wrench_frame
         self.set_wrench_point(model.default_external_point if wrench_point is None else wrench_point)
@@ -383,6 +373,20 @@ class StabilityStream:
             return self._reject("length_mismatch", f"{len(names)} names but {len(positions)} positions")
         if len(velocities) not in (0, len(names)):
             return self._reject("length_mismatch", f"{len(names)} names but {len(velocities)} velocities")
+        if len(names) == 3 and list(names) == self._names_list:  # the usual message: just the three angles
+            idx = (0, 1, 2)
+        else:
+            idx = self._index(names)
+            if isinstance(idx, Rejection):
+                return idx
+        q = [float(positions[i]) for i in idx]
+        qd = [float(velocities[i]) for i in idx] if len(velocities) else None
+        if not all(map(math.isfinite, q)) or (qd is not None and not all(map(math.isfinite, qd))):
+            return self._reject("non_finite", f"positions {q}" + (f", velocities {qd}" if qd is not None else ""))
+        return np.array(q), (None if qd is None else np.array(qd))
+
+    def _index(self, names):
+        """Positions of the three angle joints in ``names``, or a Rejection."""
         index = {}
         for i, n in enumerate(names):
             if n in index:
@@ -393,12 +397,7 @@ class StabilityStream:
         missing = [n for n in self.joint_names if n not in index]
         if missing:
             return self._reject("missing_joint", f"missing {', '.join(map(repr, missing))}")
-        idx = [index[n] for n in self.joint_names]
-        q = np.array([float(positions[i]) for i in idx])
-        qd = np.array([float(velocities[i]) for i in idx]) if len(velocities) else None
-        if not np.all(np.isfinite(q)) or (qd is not None and not np.all(np.isfinite(qd))):
-            return self._reject("non_finite", f"positions {q.tolist()}" + (f", velocities {qd.tolist()}" if qd is not None else ""))
-        return q, qd
+        return [index[n] for n in self.joint_names]
 
     def process(self, stamp_ns: int, names, positions, velocities=(), receive_ns: int | None = None,
                 monotonic_s: float | None = None):
@@ -464,7 +463,7 @@ class StabilityStream:
                                                 external_moment=wrench[1], external_point=self.wrench_point)
         except Exception as err:  # noqa: BLE001 - counted, never propagated into a live node
             return self._reject("solver_error", f"{type(err).__name__}: {err}")
-        if not _finite(res):
+        if not res.finite:
             bad = [f for f, v in res.as_dict().items() if not np.all(np.isfinite(np.asarray(v, dtype=float)))]
             return self._reject("non_finite_output", f"non-finite {', '.join(bad)}")
         res.state = np.int64(self._monitor.update(bool(res.valid), float(self.model.monitored_margin(res))))
