@@ -204,3 +204,19 @@ def test_invalid_parameters_end_the_executables_with_a_message(tmp_path):
         source.close()
     assert re.search(r'cannot start: side .*must be one of .right., .left.', node.log()), node.log()
     assert "unknown motion 'cartwheel'" in source.log() and 'Traceback' not in source.log()
+
+
+def test_help_prints_usage_and_every_parameter():
+    import subprocess
+    import sys
+
+    from ros_support import child_env
+    from shoulder_ros.node.params import PARAMS
+
+    for module, expected in (("shoulder_ros.node.stability_node", [p.name for p in PARAMS]),
+                             ("shoulder_ros.node.motion_source", ["motion_source", "rate_hz"])):
+        out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=60,
+                             env=child_env())
+        assert out.returncode == 0, out.stderr
+        for word in expected:
+            assert word in out.stdout, (module, word)

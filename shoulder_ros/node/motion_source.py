@@ -53,7 +53,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..model.stream import DEFAULT_JOINT_NAMES
-from .startup import init_or_report
+from .startup import help_requested, init_or_report
 from ..model.validation import ConfigError
 from ..motions import MOTIONS, MotionError, builtin_motion, read_motion_csv
 
@@ -218,6 +218,9 @@ class MotionSource(Node):
 
 def main(args=None) -> int:
     """Console script ``motion_source``: runs until the motion ends (or Ctrl-C when looping)."""
+    if help_requested(args):
+        print(__doc__)
+        return 0
     if not init_or_report(args, NODE_NAME):
         return 2
     node = None

@@ -39,7 +39,7 @@ from ..model.stream import Rejection, StabilityStream
 from ..model.validation import ConfigError
 from .. import outputs
 from .messages import cdr_serializer, message_class, to_message
-from .startup import init_or_report
+from .startup import help_requested, init_or_report
 from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, LOCK_PARAM, NODE_NAME, PARAMS, PARAMS_BY_NAME, STRING_ARRAY,
                      ParamSpec, check_value, is_read_only)
 
@@ -461,8 +461,27 @@ class StabilityNode(Node):
         self._diag_pub.publish(to_message(outputs.DIAGNOSTICS_TYPE, self.diagnostics_fields()))
 
 
+def usage() -> str:
+    """``stability_node --help``: how to run it and every parameter (from the parameter table)."""
+    lines = ["usage: stability_node [--ros-args [-p NAME:=VALUE]... [--params-file FILE] [-r FROM:=TO]...]", "",
+             "Glenohumeral stability estimator: joint_states (sensor_msgs/JointState, humerothoracic YXY angles in",
+             "rad) in; contact-force wrenches, muscle forces, anterior_instability, stability, markers and",
+             "/diagnostics out. Topics, QoS and diagnostics: docs/node.md. Parameters (model file values where",
+             "the default says so; ro: read-only at run time):", ""]
+    for spec in PARAMS:
+        default = "model file" if spec.default is None else repr(spec.default)
+        rng = f" {list(spec.range)}" if spec.range else ""
+        unit = f" [{spec.unit}]" if spec.unit else ""
+        lines.append(f"  {spec.name} ({spec.type}{rng}{unit}, default {default}{', ro' if spec.read_only else ''})")
+        lines.append(f"      {spec.description}")
+    return "\n".join(lines)
+
+
 def main(args=None) -> int:
     """Console script ``stability_node`` (Jazzy idiom; Ctrl-C and SIGTERM end it cleanly)."""
+    if help_requested(args):
+        print(usage())
+        return 0
     if not init_or_report(args, NODE_NAME):
         return 2
     node = None

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import sys
+
 import rclpy
 
-__all__ = ["init_or_report"]
+__all__ = ["init_or_report", "help_requested"]
 
 
 def init_or_report(args, node_name: str) -> bool:
@@ -18,3 +20,11 @@ def init_or_report(args, node_name: str) -> bool:
         rclpy.logging.get_logger(node_name).fatal(f"cannot start: {str(err).strip()}")
         return False
     return True
+
+
+def help_requested(args) -> bool:
+    """True when ``-h`` or ``--help`` comes before any ``--ros-args`` (``args``: None = sys.argv)."""
+    argv = list(sys.argv[1:] if args is None else args[1:])
+    if "--ros-args" in argv:
+        argv = argv[: argv.index("--ros-args")]
+    return "-h" in argv or "--help" in argv
