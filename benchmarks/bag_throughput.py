@@ -26,11 +26,7 @@ def main(argv=None) -> int:
     if a.samples < 1:
         p.error(f"--samples must be a positive number, got {a.samples}")
     res = {"machine": benchmarks.machine(), "bag": benchmarks.bench_bag(a.samples, csv=a.csv)}
-    res["machine"]["load_average_after"] = benchmarks.load_average()
-    print(benchmarks.report(res))
-    if a.json:
-        a.json.write_text(benchmarks.to_json(res) + "\n")
-    return 0
+    return benchmarks.finish(res, a.json)
 
 
 if __name__ == "__main__":

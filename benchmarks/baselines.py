@@ -34,11 +34,7 @@ def main(argv=None) -> int:
            "opensim": benchmarks.bench_opensim(a.opensim_frames,
                                                tuple(a.variant or benchmarks.OPENSIM_VARIANTS))}
     res["ratios"] = benchmarks.ratios(res)
-    res["machine"]["load_average_after"] = benchmarks.load_average()
-    print(benchmarks.report(res))
-    if a.json:
-        a.json.write_text(benchmarks.to_json(res) + "\n")
-    return 0
+    return benchmarks.finish(res, a.json)
 
 
 if __name__ == "__main__":

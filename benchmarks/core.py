@@ -28,11 +28,7 @@ def main(argv=None) -> int:
         p.error(f"--samples must be a positive number, got {a.samples}")
     res = {"machine": benchmarks.machine(), "core": benchmarks.bench_modes(a.samples),
            "outputs": benchmarks.bench_outputs()}
-    res["machine"]["load_average_after"] = benchmarks.load_average()
-    print(benchmarks.report(res))
-    if a.json:
-        a.json.write_text(benchmarks.to_json(res) + "\n")
-    return 0
+    return benchmarks.finish(res, a.json)
 
 
 if __name__ == "__main__":

@@ -41,11 +41,7 @@ def main(argv=None) -> int:
     res = {"machine": benchmarks.machine(),
            "live": benchmarks.bench_live(a.rates, a.duration, search=() if a.no_search else a.search,
                                          relay=not a.no_relay, node_args=a.node_arg)}
-    res["machine"]["load_average_after"] = benchmarks.load_average()
-    print(benchmarks.report(res))
-    if a.json:
-        a.json.write_text(benchmarks.to_json(res) + "\n")
-    return 0
+    return benchmarks.finish(res, a.json)
 
 
 if __name__ == "__main__":

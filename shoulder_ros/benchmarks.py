@@ -1012,6 +1012,15 @@ def run(parts=PARTS, quick: bool = False, progress=None) -> dict:
     return res
 
 
+def finish(results: dict, json_path=None) -> int:
+    """End of a benchmark script: note the load after the run, print the report, write the JSON."""
+    results.setdefault("machine", machine())["load_average_after"] = load_average()
+    print(report(results))
+    if json_path:
+        Path(json_path).write_text(to_json(results) + "\n")
+    return 0
+
+
 def to_json(results: dict) -> str:
     """The figures as JSON (numpy values and tuples as plain numbers and lists; NaN as null)."""
     def plain(x):

@@ -48,12 +48,12 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..model.stream import DEFAULT_JOINT_NAMES
-from .startup import help_requested, init_or_report
+from .startup import run_node
 from ..model.validation import ConfigError
 from ..motions import MOTIONS, MotionError, builtin_motion, read_motion_csv
 
@@ -216,34 +216,19 @@ class MotionSource(Node):
             self.publish_next()
 
 
+def _run(node) -> None:
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.run(executor)
+    # let the reliable publisher deliver the last samples before the participant goes away
+    end = time.monotonic() + 0.3
+    while rclpy.ok() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+
+
 def main(args=None) -> int:
     """Console script ``motion_source``: runs until the motion ends (or Ctrl-C when looping)."""
-    if help_requested(args):
-        print(__doc__)
-        return 0
-    if not init_or_report(args, NODE_NAME):
-        return 2
-    node = None
-    code = 0
-    try:
-        node = MotionSource()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.run(executor)
-        # let the reliable publisher deliver the last samples before the participant goes away
-        end = time.monotonic() + 0.3
-        while rclpy.ok() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as err:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {err}')
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(args, NODE_NAME, lambda: __doc__, MotionSource, _run)
 
 
 if __name__ == '__main__':

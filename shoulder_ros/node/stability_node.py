@@ -30,7 +30,6 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -39,7 +38,7 @@ from ..model.stream import Rejection, StabilityStream
 from ..model.validation import ConfigError
 from .. import outputs
 from .messages import cdr_serializer, message_class, to_message
-from .startup import help_requested, init_or_report
+from .startup import run_node
 from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, LOCK_PARAM, NODE_NAME, PARAMS, PARAMS_BY_NAME, STRING_ARRAY,
                      ParamSpec, check_value, is_read_only)
 
@@ -479,26 +478,7 @@ def usage() -> str:
 
 def main(args=None) -> int:
     """Console script ``stability_node`` (Jazzy idiom; Ctrl-C and SIGTERM end it cleanly)."""
-    if help_requested(args):
-        print(usage())
-        return 0
-    if not init_or_report(args, NODE_NAME):
-        return 2
-    node = None
-    code = 0
-    try:
-        node = StabilityNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ConfigError, ParameterException) as err:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {err}')
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(args, NODE_NAME, usage, StabilityNode, rclpy.spin)
 
 
 if __name__ == '__main__':
