@@ -78,7 +78,7 @@ def test_replay_into_live_node_matches_bag_process(tmp_path, executor, spin_unti
         assert spin_until(executor, lambda: probe.count_publishers("/stability") >= 1, 30.0), "node did not start"
         play_log = open(tmp_path / "play.log", "w+")
         player = subprocess.Popen([sys.executable, "-m", "shoulder_ros.cli", "bag", "play", str(bag),
-                                   "--wait-for", "/joint_states", "/interaction_wrench", "--delay", "0.5"],
+                                   "--wait-for", "/joint_states", "/interaction_wrench", "--delay", "1.0"],
                                   env=child_env(), stdout=play_log, stderr=subprocess.STDOUT, text=True)
         try:
             spin_until(executor, lambda: len(received) >= n and player.poll() is not None, 90.0)

@@ -131,20 +131,27 @@ def _cases(tmp_path):
 
 def test_a_bad_configuration_stops_the_node_at_start_naming_the_field(tmp_path):
     cases = _cases(tmp_path)
-    procs = []
-    try:
-        for k, (name, ros_args, _) in enumerate(cases):
-            log = open(tmp_path / f'case{k}.log', 'w')  # noqa: SIM115
-            procs.append((log, subprocess.Popen([str(BIN / 'stability_node'), '--ros-args', *ros_args],
-                                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                                env=child_env())))
-        codes = [p.wait(120) for _, p in procs]
-    finally:
-        for log, p in procs:
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-            log.close()
+    codes = []
+    batch = 4  # a few node processes at a time: two cores, and each start loads numpy, scipy, rclpy
+    for first in range(0, len(cases), batch):
+        procs = []
+        try:
+            for k in range(first, min(first + batch, len(cases))):
+                log = open(tmp_path / f'case{k}.log', 'w')  # noqa: SIM115
+                procs.append((log, subprocess.Popen([str(BIN / 'stability_node'), '--ros-args', *cases[k][1]],
+                                                    stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                                    env=child_env())))
+            for _, p in procs:
+                try:
+                    codes.append(p.wait(120))
+                except subprocess.TimeoutExpired:
+                    codes.append('timeout')
+        finally:
+            for log, p in procs:
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
+                log.close()
     failures = []
     for k, ((name, _, pattern), code) in enumerate(zip(cases, codes)):
         text = (tmp_path / f'case{k}.log').read_text()

@@ -192,7 +192,9 @@ def test_a_hand_load_far_beyond_muscle_capacity_is_best_effort_finite_and_invali
                                                                                  spin_until):
     from std_msgs.msg import Float64
 
-    node, feeder, pub, col = start(executor, ros_context, spin_until, {'load_timeout_s': 60.0})
+    # stale_timeout_s long: the diagnostics read below must not turn STALE on a slow machine
+    node, feeder, pub, col = start(executor, ros_context, spin_until, {'load_timeout_s': 60.0,
+                                                                        'stale_timeout_s': 60.0})
     hand = feeder.create_publisher(Float64, 'hand_load', qos(10))
     assert spin_until(executor, lambda: hand.get_subscription_count() >= 1, 10.0)
     hand.publish(Float64(data=150.0))

@@ -227,7 +227,11 @@ def play(path, options: PlayOptions | None = None, *, should_stop=None, log=None
         # discovery: optional wait for subscribers, then the fixed delay
         deadline = time.monotonic() + opts.wait_timeout_s
         for t in opts.wait_for:
-            while node.count_subscribers(t) < 1:
+            # a topic played here: wait until its publisher has matched a reader (the DDS match,
+            # not only the graph's view of it), else a best-effort reader can miss the first samples
+            own = by_topic.get(t)
+            matched = (lambda p=own[0]: p.get_subscription_count()) if own else (lambda t=t: node.count_subscribers(t))
+            while matched() < 1:
                 if stopping():
                     summary.interrupted = True
                     return summary
