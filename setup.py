@@ -30,6 +30,9 @@ setup(
         # The interface definitions, readable at run time through shoulder_ros.interfaces
         # (rosbags registers the types from this text).
         ('share/' + package_name + '/msg_defs/msg', sorted(glob('msg_defs/msg/*.msg'))),
+        # The benchmarks, outside the package (never imported by it): `shoulder-stability bench`
+        # runs suite.py from here when there is no source checkout beside the package.
+        ('share/' + package_name + '/benchmarks', sorted(glob('benchmarks/*.py'))),
     ],
     install_requires=[
         'numpy',

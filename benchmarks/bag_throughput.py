@@ -14,15 +14,206 @@ stage of the chunked path. Same figures as ``shoulder-stability bench --part bag
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
+import tempfile
+import time
 from pathlib import Path
 
-from shoulder_ros import benchmarks
+from _common import SIZES, finish, machine
+
+from shoulder_ros.motions import varied_motion
+
+
+def bench_bag(n: int = 100000, rate_hz: float = 1000.0, *, workdir=None, csv: bool = False,
+              paths=("per_sample", "batch"), chunk: int = 1024, stages: int = 20000, batch_reference: int = 100000,
+              parameters=None) -> dict:
+    """Throughput of ``bag process`` on a bag of ``n`` JointState samples of a varied motion.
+
+    The bag (mcap) is written first (``write_s``, not part of the figure); each run reads it,
+    solves every sample, writes every per-sample topic, the markers (30 Hz) and the diagnostics
+    to a new bag (and the per-sample table with ``csv``), end to end. ``paths``: the per-sample
+    path (``batch=False``, the stream as the node runs it) and the chunked batch path
+    (``batch=True``, ``chunk`` samples per chunk), each timed on the same bag in this run.
+    ``batch_reference``: ``solve_batch`` on the first that many samples (the rate the chunked
+    path is compared with; 0: not run). ``stages``: the cost of each stage of the chunked path,
+    per sample, measured apart on the first that many samples (reading and decoding, the
+    chunked solve, the message dictionaries, their CDR bytes, the markers, the bag writer;
+    0: not measured). ``parameters``: node parameters (default: the node's defaults).
+    """
+    from shoulder_ros.bag.motion import write_motion_bag  # noqa: PLC0415
+    from shoulder_ros.bag.process import ProcessOptions, process_bag  # noqa: PLC0415
+
+    params = dict(parameters or {})
+    own = workdir is None
+    work = Path(tempfile.mkdtemp(prefix="shoulder_bench_bag_") if own else workdir)
+    out = {"samples": n, "chunk": chunk, "csv": csv, "parameters": params, "runs": {}}
+    try:
+        t, q = varied_motion(n, rate_hz, seed=3)
+        t0 = time.perf_counter()
+        write_motion_bag(work / "input.mcap", t, q, overwrite=True)
+        out["write_s"] = time.perf_counter() - t0
+        for name in paths:
+            if name not in ("per_sample", "batch"):
+                raise ValueError(f"paths must name per_sample or batch, got {name!r}")
+            opts = ProcessOptions(parameters=params, overwrite=True, batch=name == "batch", chunk_samples=chunk)
+            t0 = time.perf_counter()
+            summary = process_bag(work / "input.mcap", work / f"output_{name}", opts,
+                                  csv=(work / f"output_{name}.csv") if csv else None)
+            el = time.perf_counter() - t0
+            out["runs"][name] = {"seconds": el, "samples_per_s": summary.processed / el,
+                                 "processed": summary.processed, "rejected": summary.rejected,
+                                 "messages_written": sum(summary.written.values())}
+            shutil.rmtree(work / f"output_{name}", ignore_errors=True)
+        if batch_reference:
+            from shoulder_ros.runtime import model_from_parameters  # noqa: PLC0415
+
+            m = min(n, batch_reference)
+            model = model_from_parameters(ProcessOptions(parameters=params).validated().parameters)
+            t0 = time.perf_counter()
+            model.solve_batch(t[:m] - t[0], q[:m])
+            el = time.perf_counter() - t0
+            out["solve_batch"] = {"samples": m, "seconds": el, "samples_per_s": m / el}
+        del t, q
+        if stages:
+            out["stages_us"] = _bag_stages(work / "input.mcap", min(n, stages), params, chunk)
+        runs = out["runs"]
+        if "batch" in runs and "per_sample" in runs:
+            out["speedup"] = runs["batch"]["samples_per_s"] / runs["per_sample"]["samples_per_s"]
+        if "batch" in runs and "solve_batch" in out:
+            out["of_solve_batch"] = runs["batch"]["samples_per_s"] / out["solve_batch"]["samples_per_s"]
+        first = runs.get("batch") or runs.get("per_sample")  # the figures of earlier reports
+        if first:
+            out.update(seconds=first["seconds"], samples_per_s=first["samples_per_s"], processed=first["processed"],
+                       rejected=first["rejected"], messages_written=first["messages_written"])
+        return out
+    finally:
+        if own:
+            shutil.rmtree(work, ignore_errors=True)
+
+
+def _bag_stages(bag, n: int, params: dict, chunk: int) -> dict:
+    """Microseconds per sample of each stage of the chunked ``bag process``, on the first ``n`` samples.
+
+    ``read_decode``: reading the bag and decoding the JointState (:mod:`shoulder_ros.bag.jointstate`,
+    as ``--batch`` does); ``solve``: the chunked stream
+    (checks, rates, the batch solve, hysteresis); ``encode``: the chunk's messages as CDR bytes at
+    once (:class:`~shoulder_ros.bag.columns.ChunkEncoder`), against ``message_dicts`` plus ``cdr``,
+    the same bytes through the per-sample dictionaries (the per-sample path's way); ``markers``:
+    the marker arrays at 30 Hz; ``bag_writer``: writing the seven per-sample messages.
+    """
+    from shoulder_ros import outputs  # noqa: PLC0415
+    from shoulder_ros.bag.columns import ChunkEncoder  # noqa: PLC0415
+    from shoulder_ros.bag.jointstate import decode_joint_state  # noqa: PLC0415
+    from shoulder_ros.bag.process import JOINT_STATE_TYPE, ProcessOptions  # noqa: PLC0415
+    from shoulder_ros.bag.reader import open_bag, read_messages  # noqa: PLC0415
+    from shoulder_ros.bag.writer import BagWriter, reliable_qos  # noqa: PLC0415
+    from shoulder_ros.codec import deserialize, serialize, typestore  # noqa: PLC0415
+    from shoulder_ros.model.chunked import ChunkedStream  # noqa: PLC0415
+    from shoulder_ros.runtime import model_from_parameters, stream_from_parameters  # noqa: PLC0415
+
+    store = typestore()
+    opts = ProcessOptions(parameters=params).validated()
+    model = model_from_parameters(opts.parameters)
+    stream = stream_from_parameters(opts.parameters, model)
+    frame, mode = opts.parameter("frame_id"), model.settings.load_sharing_mode
+    us = {}
+    t0 = time.perf_counter()
+    reader = open_bag(bag)
+    msgs = []
+    try:
+        for _, log_ns, raw in read_messages(reader, path=bag):
+            got = decode_joint_state(raw)  # as bag process --batch: rosbags for anything unusual
+            if got is None:
+                m = deserialize(raw, JOINT_STATE_TYPE, store)
+                got = (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, m.name, m.position, m.velocity)
+            msgs.append((log_ns, got))
+            if len(msgs) >= n:
+                break
+    finally:
+        reader.close()
+    n = len(msgs)
+    us["read_decode"] = (time.perf_counter() - t0) / n * 1e6
+    c = ChunkedStream(stream, chunk)
+    chunks = []
+    t0 = time.perf_counter()
+    for log_ns, m in msgs:
+        c.stage(*m, receive_ns=log_ns, monotonic_s=log_ns * 1e-9)
+        if c.full:
+            chunks.append(c.solve())
+    chunks.append(c.solve())
+    chunks = [x for x in chunks if x is not None and len(x)]
+    us["solve"] = (time.perf_counter() - t0) / n * 1e6
+    t0 = time.perf_counter()
+    enc = ChunkEncoder(chunks[0].output(0), frame, mode, model, store)
+    us["encoder_setup_ms"] = (time.perf_counter() - t0) * 1e3
+    t0 = time.perf_counter()
+    encoded = [enc.encode(x) for x in chunks]
+    raw = []
+    for e in encoded:
+        if e is None:
+            raise RuntimeError("the chunk encoder refused a chunk of the benchmark")
+        raw.extend([[(rel, buf[k].tobytes()) for rel, buf in e] for k in range(len(e[0][1]))])
+    us["encode"] = (time.perf_counter() - t0) / n * 1e6
+    del encoded
+    m_ = min(n, 2000)  # the per-sample dictionaries, for comparison
+    outs = [x.output(k) for x in chunks for k in range(len(x))][:m_]
+    t0 = time.perf_counter()
+    dicts = [outputs.sample_messages(o, frame, mode, model) for o in outs]
+    us["message_dicts"] = (time.perf_counter() - t0) / m_ * 1e6
+    t0 = time.perf_counter()
+    for d in dicts:
+        for _, typ, fields in d:
+            serialize(typ, fields, store)
+    us["cdr"] = (time.perf_counter() - t0) / m_ * 1e6
+    del dicts
+    t0 = time.perf_counter()
+    step = max(1, int(round(1000.0 / 30.0)))  # 30 Hz of a 1 kHz bag
+    for o in outs[::step]:
+        serialize(outputs.MARKERS_TYPE, outputs.marker_array(o, model.anatomy, frame), store)
+    us["markers"] = (time.perf_counter() - t0) / m_ * 1e6
+    work = Path(tempfile.mkdtemp(prefix="shoulder_bench_stage_"))
+    try:
+        w = BagWriter(work / "out", store=store).open()
+        for rel, typ in outputs.TOPICS.items():
+            w.add_topic("/" + rel, typ, qos=[reliable_qos(10)])
+        t0 = time.perf_counter()
+        for (log_ns, _), per in zip(msgs, raw):
+            for rel, data in per:
+                w.write("/" + rel, log_ns, data)
+        w.close()
+        us["bag_writer"] = (time.perf_counter() - t0) / n * 1e6
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    us["samples"] = n
+    return us
+
+
+def report_lines(results: dict) -> list[str]:
+    """The report lines of this part's figures in ``results`` (none when it has none)."""
+    out = []
+    g = results.get("bag")
+    if g:
+        for name, r in g.get("runs", {}).items():
+            out.append(f"[bag] bag process ({name.replace('_', '-')}) of {g['samples']} samples: {r['seconds']:.2f} s, "
+                       f"{r['samples_per_s']:.0f} samples/s ({r['processed']} processed, {r['rejected']} rejected, "
+                       f"{r['messages_written']} messages written)")
+        if "solve_batch" in g:
+            out.append(f"[bag] solve_batch of {g['solve_batch']['samples']} of the same samples: "
+                       f"{g['solve_batch']['samples_per_s']:.0f} samples/s"
+                       + (f"; chunked bag process at {g['of_solve_batch']:.2f}x of it" if "of_solve_batch" in g else "")
+                       + (f", {g['speedup']:.2f}x the per-sample path" if "speedup" in g else ""))
+        if "stages_us" in g:
+            st = g["stages_us"]
+            out.append("[bag] chunked stages per sample (first " + str(st["samples"]) + "): " + ", ".join(
+                f"{k} {v:.1f} us" for k, v in st.items() if k not in ("samples", "encoder_setup_ms"))
+                + f"; encoder set-up {st['encoder_setup_ms']:.1f} ms once per run")
+    return out
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--samples", type=int, default=benchmarks.SIZES["full"]["bag"])
+    p.add_argument("--samples", type=int, default=SIZES["full"]["bag"])
     p.add_argument("--csv", action="store_true", help="also write the per-sample table")
     p.add_argument("--paths", nargs="+", choices=("per_sample", "batch"), default=["per_sample", "batch"],
                    help="the paths timed (default both)")
@@ -42,11 +233,10 @@ def main(argv=None) -> int:
     if a.batch_reference < 0 or a.stages < 0:
         p.error("--batch-reference and --stages must be zero or positive")
     params = {} if a.preset is None else {"preset": a.preset}
-    res = {"machine": benchmarks.machine(),
-           "bag": benchmarks.bench_bag(a.samples, csv=a.csv, paths=tuple(a.paths), chunk=a.chunk,
-                                       stages=a.stages, batch_reference=a.batch_reference, parameters=params,
-                                       workdir=a.workdir)}
-    return benchmarks.finish(res, a.json)
+    res = {"machine": machine(),
+           "bag": bench_bag(a.samples, csv=a.csv, paths=tuple(a.paths), chunk=a.chunk, stages=a.stages,
+                            batch_reference=a.batch_reference, parameters=params, workdir=a.workdir)}
+    return finish(res, a.json, (report_lines,))
 
 
 if __name__ == "__main__":

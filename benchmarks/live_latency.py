@@ -12,23 +12,472 @@ from its diagnostics; ``~/reset`` clears them before each rate. After the rates,
 are tried (--search) until one is not kept up with; then a relay node that computes nothing
 gives the floor of rclpy and DDS. Everything runs in a ROS domain of its own, discovering
 only this machine. Same figures as ``shoulder-stability bench --part live``.
+
+The publisher and the relay are this file too, run as child processes
+(``python benchmarks/live_latency.py live-publisher|live-relay ...``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
-from shoulder_ros import benchmarks
+import numpy as np
+from _common import SIZES, finish, load_average, machine, ms, percentiles
+
+from shoulder_ros.model.stream import DEFAULT_JOINT_NAMES
+from shoulder_ros.motions import varied_motion
+
+#: input rates [Hz] of a full run
+LIVE_RATES = SIZES["full"]["live_rates"]
+#: rates tried above the nominal ones, in order, until one is not kept up with
+LIVE_SEARCH = SIZES["full"]["live_search"]
+#: this file, the program of the publisher and relay child processes
+PROGRAM = str(Path(__file__).resolve())
+#: kept up with: every sample answered, and the median latency below this [s]. A node slower
+#: than its input builds a queue whose latency grows for as long as the input lasts; a node that
+#: keeps up works off the queue a stall of the machine leaves (that shows in the p99, not here).
+KEPT_UP_MEDIAN_S = 0.005
+CONTACT_TOPIC = "glenohumeral/contact_force"
+#: a publish later than this [s] on its schedule is a stall of the publisher (see ``latency_undisturbed``)
+UNDISTURBED_LATE_S = 0.001
+#: samples within this time [s] after such a stall are left out of ``latency_undisturbed``
+UNDISTURBED_S = 0.100
+
+
+def _child_env(domain_id: int) -> dict:
+    from shoulder_ros.node.process import child_env  # noqa: PLC0415
+
+    return child_env(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+
+def _cpu_seconds(pid: int):
+    """User + system CPU time [s] of a process so far (Linux /proc), or None."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def scheduler_jitter(seconds: float = 2.0, period_s: float = 0.001) -> dict:
+    """How late a 1 ms sleep of this process wakes up [s]: the machine's scheduling floor.
+
+    A latency percentile of a live node cannot be better than the stalls measured here: on a
+    shared virtual machine, a process that asked to run is sometimes not run for tens of ms.
+    """
+    late = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        t0 = time.monotonic()
+        time.sleep(period_s)
+        late.append(time.monotonic() - t0 - period_s)
+    a = np.asarray(late)
+    out = percentiles(a)
+    out["p99_9"] = float(np.percentile(a, 99.9)) if a.size else float("nan")
+    out["over_5ms_per_s"] = float((a > 0.005).sum() / seconds)
+    return out
+
+
+def _log_tail(path: Path, lines: int = 12) -> str:
+    try:
+        text = path.read_text(errors="replace").strip().splitlines()
+    except OSError:
+        return "(no log)"
+    return "\n".join(text[-lines:]) or "(empty log)"
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 10.0):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+class _Receiver:
+    """The benchmark's own node: contact_force (raw bytes: the stamp is all it needs) and diagnostics."""
+
+    def __init__(self, context, node_fqn: str):
+        from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
+        from geometry_msgs.msg import WrenchStamped  # noqa: PLC0415
+        from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
+        from rclpy.node import Node  # noqa: PLC0415
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: PLC0415
+        from std_srvs.srv import Trigger  # noqa: PLC0415
+
+        self.node = Node("bench_receiver", context=context)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+        self.received: list = []  # (receive time ns, stamp ns)
+        self.sub = self.node.create_subscription(WrenchStamped, CONTACT_TOPIC, self._on_contact, qos, raw=True)
+        self.diagnostics = None
+        self.diag_count = 0
+        self._prefix = node_fqn + ":"
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
+        self.reset = self.node.create_client(Trigger, node_fqn + "/reset")
+        self._trigger = Trigger
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def _on_contact(self, raw: bytes):
+        now = time.time_ns()
+        sec = int.from_bytes(raw[4:8], "little", signed=True)
+        nsec = int.from_bytes(raw[8:12], "little")
+        self.received.append((now, sec * 1_000_000_000 + nsec))
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            if st.name.startswith(self._prefix):
+                self.diagnostics = {kv.key: kv.value for kv in st.values}
+                self.diag_count += 1
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                return predicate()
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def call_reset(self, timeout: float = 10.0) -> bool:
+        if not self.reset.wait_for_service(timeout_sec=timeout):
+            return False
+        fut = self.reset.call_async(self._trigger.Request())
+        return self.spin_until(fut.done, timeout) and bool(fut.result().success)
+
+    def fresh_diagnostics(self, timeout: float = 5.0):
+        """The diagnostics of a status published after this call (None on timeout)."""
+        n = self.diag_count
+        self.spin_until(lambda: self.diag_count >= n + 2, timeout)  # the second one is surely fresh
+        return self.diagnostics
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def _live_run(rx: _Receiver, rate_hz: float, duration_s: float, env: dict, work: Path, with_diag: bool,
+              seed: int, server_pid: int | None = None) -> dict:
+    """One run at ``rate_hz``: a publisher process, then the answers and the node's counters."""
+    if with_diag and not rx.call_reset():
+        raise RuntimeError("the node's ~/reset service did not answer")
+    rx.received.clear()
+    cpu0 = _cpu_seconds(server_pid) if server_pid else None
+    n = max(round(rate_hz * duration_s), 1)
+    out = work / f"publisher_{int(rate_hz)}.json"
+    with open(work / f"publisher_{int(rate_hz)}.log", "w") as log:
+        pub = subprocess.Popen([sys.executable, PROGRAM, "live-publisher", "--rate-hz",
+                                repr(float(rate_hz)), "--samples", str(n), "--seed", str(seed), "--out", str(out)],
+                               env=env, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            rx.spin_until(lambda: pub.poll() is not None, duration_s + 60.0)
+        finally:
+            _stop(pub)
+    if pub.returncode != 0 or not out.exists():
+        raise RuntimeError(f"the publisher failed (exit {pub.returncode}):\n"
+                           + _log_tail(work / f"publisher_{int(rate_hz)}.log"))
+    info = json.loads(out.read_text())
+    published = info["published"]
+    # the answers still in flight: wait until all arrived or none came for a second
+    last = [len(rx.received), time.monotonic()]
+
+    def settled():
+        if len(rx.received) >= published:
+            return True
+        if len(rx.received) != last[0]:
+            last[0], last[1] = len(rx.received), time.monotonic()
+        return time.monotonic() - last[1] > 1.0
+
+    rx.spin_until(settled, 60.0)
+    cpu1 = _cpu_seconds(server_pid) if server_pid else None
+    publish_ns = np.load(work / info["publish_times"])
+    stamp0, period_ns = info["stamp0_ns"], info["period_ns"]
+    recv = np.array(rx.received, dtype=np.int64).reshape(-1, 2)
+    idx = np.rint((recv[:, 1] - stamp0) / period_ns).astype(np.int64)
+    mine = (idx >= 0) & (idx < len(publish_ns))
+    recv, idx = recv[mine], idx[mine]
+    unique = len(np.unique(idx))
+    latency = (recv[:, 0] - publish_ns[idx]) * 1e-9  # from the publish call to the receipt
+    from_stamp = (recv[:, 0] - recv[:, 1]) * 1e-9  # from the scheduled time (includes publisher lateness)
+    # undisturbed: the publisher kept its schedule for this sample and the UNDISTURBED_S before it
+    # (a stalled publisher sends the samples it owes in a burst, which then queue at the node)
+    late = np.load(work / info["lateness"])
+    stalled = late > UNDISTURBED_LATE_S
+    window = max(int(round(UNDISTURBED_S * rate_hz)), 1)
+    recent = np.convolve(stalled.astype(np.int64), np.ones(window + 1, dtype=np.int64))[:len(late)] > 0
+    res = {"rate_hz": rate_hz, "duration_s": duration_s, "published": published, "answered": unique,
+           "dropped": published - unique, "latency": percentiles(latency), "latency_from_schedule":
+           percentiles(from_stamp), "latency_undisturbed": percentiles(latency[~recent[idx]]),
+           "publisher_late": info["late"], "achieved_rate_hz": info["achieved_rate_hz"],
+           # CPU time of the node (or relay) per sample published: its share of a core at this rate
+           "server_cpu_per_sample_s": None if cpu0 is None or cpu1 is None else (cpu1 - cpu0) / max(published, 1)}
+    if with_diag:
+        d = rx.fresh_diagnostics() or {}
+        keys = ("received", "processed", "rejected", "lost_from_stamp_gaps", "published_samples",
+                "compute_time_p50_ms", "compute_time_p99_ms", "output_errors")
+        res["node"] = {k: d.get(k) for k in keys}
+    res["kept_up"] = bool(res["dropped"] == 0 and res["latency"]["median"] <= KEPT_UP_MEDIAN_S)
+    return res
+
+
+def bench_live(rates=LIVE_RATES, duration_s: float = 10.0, *, search=LIVE_SEARCH, relay: bool = True,
+               node_args=(), domain_id: int | None = None, workdir=None) -> dict:
+    """End-to-end latency of ``stability_node`` at each input rate, drops, highest rate kept up with.
+
+    Three processes: a publisher of JointState samples (a varied motion, on a fixed schedule,
+    each stamped with its scheduled time; the actual time of each publish call is recorded),
+    the node (``python -m shoulder_ros.node.stability_node``, default parameters plus
+    ``node_args`` as ``--ros-args`` words) and this process receiving the node's
+    ``glenohumeral/contact_force`` (reliable) and ``/diagnostics``. Latency is the receipt time
+    minus the publish time of the sample it answers (system clock); ``latency_undisturbed`` the
+    same over the samples sent while the publisher kept its schedule (no publish more than
+    :data:`UNDISTURBED_LATE_S` late within :data:`UNDISTURBED_S` before): a stalled publisher
+    sends the samples it owes in a burst, and the publisher's own lateness (``publisher_late``)
+    measures how often this machine stalls a process that asked to run. ``dropped`` counts
+    samples published and never answered. Before each rate the node's ``~/reset`` clears its counters;
+    after it the node's own counts (received, processed, lost from stamp gaps, rejected) are
+    read from a fresh diagnostics status. After ``rates``, ``search`` rates are tried in order
+    until one is not kept up with (:data:`KEPT_UP_MEDIAN_S`). With ``relay``, the same runs at
+    ``rates`` with a node that only copies each stamp into a WrenchStamped (the floor of rclpy
+    and DDS on this machine). Runs in its own ROS domain, discovering only this machine.
+    """
+    import rclpy  # noqa: PLC0415
+    from rclpy.context import Context  # noqa: PLC0415
+
+    if domain_id is None:
+        domain_id = 102 + os.getpid() % 100  # away from the test sessions' 1..101
+    env = _child_env(domain_id)
+    own = workdir is None
+    work = Path(tempfile.mkdtemp(prefix="shoulder_bench_live_") if own else workdir)
+    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = Context()
+    rclpy.init(context=context)
+    result = {"domain_id": domain_id, "duration_s": duration_s, "node_args": list(node_args), "runs": [],
+              "search": [], "relay": [], "load_before": load_average(),
+              "scheduler_jitter": scheduler_jitter(min(2.0, max(duration_s, 0.5)))}
+    try:
+        def start(program_args, name):
+            log = open(work / f"{name}.log", "w")
+            proc = subprocess.Popen([sys.executable, *program_args], env=env, stdout=log, stderr=subprocess.STDOUT)
+            return proc, log
+
+        node, log = start(["-m", "shoulder_ros.node.stability_node", "--ros-args", *node_args], "stability_node")
+        rx = _Receiver(context, "/stability_node")
+        try:
+            if not rx.spin_until(lambda: rx.sub.get_publisher_count() >= 1 and rx.diagnostics is not None, 60.0):
+                raise RuntimeError("stability_node did not come up within 60 s:\n"
+                                   + _log_tail(work / "stability_node.log"))
+            for r in rates:
+                result["runs"].append(_live_run(rx, r, duration_s, env, work, True, seed=1, server_pid=node.pid))
+            if search and all(run["kept_up"] for run in result["runs"]):
+                for r in search:
+                    run = _live_run(rx, r, duration_s, env, work, True, seed=1, server_pid=node.pid)
+                    result["search"].append(run)
+                    if not run["kept_up"]:
+                        break
+        finally:
+            rx.close()
+            _stop(node)
+            log.close()
+        kept = [run["rate_hz"] for run in result["runs"] + result["search"] if run["kept_up"]]
+        result["highest_rate_kept_up_hz"] = max(kept) if kept else None
+        first_fail = next((run["rate_hz"] for run in result["runs"] + result["search"] if not run["kept_up"]), None)
+        result["first_rate_not_kept_up_hz"] = first_fail
+        if relay:
+            proc, log = start([PROGRAM, "live-relay"], "relay")
+            rx = _Receiver(context, "/bench_relay")
+            try:
+                if not rx.spin_until(lambda: rx.sub.get_publisher_count() >= 1, 60.0):
+                    raise RuntimeError("the relay did not come up within 60 s:\n" + _log_tail(work / "relay.log"))
+                for r in rates:
+                    result["relay"].append(_live_run(rx, r, duration_s, env, work, False, seed=1,
+                                                     server_pid=proc.pid))
+            finally:
+                rx.close()
+                _stop(proc)
+                log.close()
+    finally:
+        context.try_shutdown()
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        if own:
+            shutil.rmtree(work, ignore_errors=True)
+    result["load_after"] = load_average()
+    return result
+
+
+def _live_publisher(argv) -> int:
+    """Child process: publish ``--samples`` JointState samples at ``--rate-hz`` (see :func:`bench_live`)."""
+    import argparse  # noqa: PLC0415
+
+    import rclpy  # noqa: PLC0415
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: PLC0415
+    from sensor_msgs.msg import JointState  # noqa: PLC0415
+
+    p = argparse.ArgumentParser(prog="live-publisher")
+    p.add_argument("--rate-hz", type=float, required=True)
+    p.add_argument("--samples", type=int, required=True)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--out", required=True)
+    a = p.parse_args(argv)
+    rclpy.init()
+    node = rclpy.create_node("bench_publisher")
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+    pub = node.create_publisher(JointState, "joint_states", qos)
+    deadline = time.monotonic() + 60.0
+    while pub.get_subscription_count() < 1:
+        if time.monotonic() > deadline:
+            print("no subscriber on joint_states within 60 s", file=sys.stderr)
+            return 1
+        time.sleep(0.01)
+    time.sleep(0.5)  # both ends of the connection in place
+    n = a.samples
+    _, q = varied_motion(n, a.rate_hz, seed=a.seed)
+    rows = q.tolist()
+    msg = JointState()
+    msg.name = list(DEFAULT_JOINT_NAMES)
+    period = 1.0 / a.rate_hz
+    period_ns = 1e9 / a.rate_hz
+    publish_ns = np.empty(n, dtype=np.int64)
+    late = np.empty(n)
+    start_mono = time.monotonic() + 0.05
+    stamp0 = time.time_ns() + 50_000_000
+    for k in range(n):
+        due = start_mono + k * period
+        wait = due - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        stamp = stamp0 + round(k * period_ns)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        msg.position = rows[k]
+        late[k] = time.monotonic() - due
+        publish_ns[k] = time.time_ns()
+        pub.publish(msg)
+    elapsed = time.monotonic() - start_mono
+    out = Path(a.out)
+    np.save(out.with_suffix(".npy"), publish_ns)
+    np.save(out.with_name(out.stem + "_late.npy"), late)
+    out.write_text(json.dumps({"published": n, "stamp0_ns": stamp0, "period_ns": period_ns,
+                               "publish_times": out.with_suffix(".npy").name,
+                               "lateness": out.with_name(out.stem + "_late.npy").name, "late": percentiles(late),
+                               "achieved_rate_hz": (n - 1) / elapsed if n > 1 and elapsed > 0 else float("nan")}))
+    time.sleep(0.5)  # let the last samples leave
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+def _live_relay(argv) -> int:
+    """Child process: a node that answers each JointState with a WrenchStamped of its stamp, nothing else.
+
+    The same subscription (best effort, deep queue, queued samples taken in one callback) and
+    publisher QoS as stability_node: the floor of rclpy and DDS for one hop there and back.
+    """
+    import rclpy  # noqa: PLC0415
+    from geometry_msgs.msg import WrenchStamped  # noqa: PLC0415
+    from rclpy.executors import ExternalShutdownException  # noqa: PLC0415
+    from sensor_msgs.msg import JointState  # noqa: PLC0415
+
+    from shoulder_ros.node.stability_node import DRAIN_BATCH, OUTPUT_QOS, joint_states_qos  # noqa: PLC0415
+
+    rclpy.init(args=argv)
+    node = rclpy.create_node("bench_relay")
+    pub = node.create_publisher(WrenchStamped, CONTACT_TOPIC, OUTPUT_QOS)
+    out = WrenchStamped()
+    out.header.frame_id = "glenoid"
+
+    def answer(msg):
+        out.header.stamp = msg.header.stamp
+        pub.publish(out)
+
+    def on_joint_state(msg):
+        answer(msg)
+        for _ in range(DRAIN_BATCH - 1):
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                break
+            answer(taken[0])
+
+    sub = node.create_subscription(JointState, "joint_states", on_joint_state, joint_states_qos(2000))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def report_lines(results: dict) -> list[str]:
+    """The report lines of this part's figures in ``results`` (none when it has none)."""
+    out = []
+    live = results.get("live")
+    if live:
+        out.append(f"[live] stability_node over DDS, {live['duration_s']:g} s per rate (load {live['load_before']})")
+        j = live.get("scheduler_jitter")
+        if j:
+            out.append(f"  scheduling floor of this machine: a 1 ms sleep wakes late by median {ms(j['median'])}, "
+                       f"p99 {ms(j['p99'])}, p99.9 {ms(j['p99_9'])}, max {ms(j['max'])} "
+                       f"({j['over_5ms_per_s']:.1f} stalls over 5 ms per second)")
+
+        def run_line(r, who):
+            lat, node, und = r["latency"], r.get("node") or {}, r.get("latency_undisturbed")
+            extra = ""
+            if und and und["n"]:
+                extra += (f"; undisturbed ({und['n']} samples) median {ms(und['median'])}  p99 {ms(und['p99'])}; "
+                          f"publisher late p99 {ms(r['publisher_late']['p99'])}  max {ms(r['publisher_late']['max'])}")
+            if node:
+                extra += (f"; node received {node.get('received')}, processed {node.get('processed')}, lost "
+                         f"{node.get('lost_from_stamp_gaps')}, rejected {node.get('rejected')}, compute p50 "
+                         f"{node.get('compute_time_p50_ms')} ms")
+            cpu = r.get("server_cpu_per_sample_s")
+            return (f"  {who} {r['rate_hz']:6.0f} Hz: latency median {ms(lat['median'])}  p99 {ms(lat['p99'])}  "
+                    f"max {ms(lat['max'])}; published {r['published']}, dropped {r['dropped']}"
+                    f"{'' if r['kept_up'] else ' (not kept up)'}"
+                    + ("" if cpu is None else f"; {who.strip()} CPU {cpu * 1e3:.2f} ms per sample "
+                                              f"({cpu * r['rate_hz']:.0%} of a core)") + extra)
+
+        for r in live["runs"] + live["search"]:
+            out.append(run_line(r, "node "))
+        out.append(f"  highest rate kept up with: {live['highest_rate_kept_up_hz']} Hz (first not kept up: "
+                   f"{live['first_rate_not_kept_up_hz']} Hz; kept up = nothing dropped and median latency <= "
+                   f"{KEPT_UP_MEDIAN_S * 1e3:g} ms)")
+        for r in live["relay"]:
+            out.append(run_line(r, "relay"))
+    return out
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["live-publisher"]:
+        return _live_publisher(argv[1:])
+    if argv[:1] == ["live-relay"]:
+        return _live_relay(argv[1:])
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--rates", type=float, nargs="+", default=list(benchmarks.LIVE_RATES), metavar="HZ")
-    p.add_argument("--duration", type=float, default=benchmarks.SIZES["full"]["live_duration_s"], metavar="S",
+    p.add_argument("--rates", type=float, nargs="+", default=list(LIVE_RATES), metavar="HZ")
+    p.add_argument("--duration", type=float, default=SIZES["full"]["live_duration_s"], metavar="S",
                    help="seconds per rate")
-    p.add_argument("--search", type=float, nargs="*", default=list(benchmarks.LIVE_SEARCH), metavar="HZ",
+    p.add_argument("--search", type=float, nargs="*", default=list(LIVE_SEARCH), metavar="HZ",
                    help="higher rates to try, in order, until one is not kept up with")
     p.add_argument("--no-search", action="store_true")
     p.add_argument("--no-relay", action="store_true", help="skip the relay (the floor of rclpy and DDS)")
@@ -38,10 +487,10 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     if a.duration <= 0 or any(r <= 0 for r in a.rates + a.search):
         p.error("rates and --duration must be positive")
-    res = {"machine": benchmarks.machine(),
-           "live": benchmarks.bench_live(a.rates, a.duration, search=() if a.no_search else a.search,
-                                         relay=not a.no_relay, node_args=a.node_arg)}
-    return benchmarks.finish(res, a.json)
+    res = {"machine": machine(),
+           "live": bench_live(a.rates, a.duration, search=() if a.no_search else a.search, relay=not a.no_relay,
+                              node_args=a.node_arg)}
+    return finish(res, a.json, (report_lines,))
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@
 Three processes over real DDS, in a ROS domain of their own and discovering only this machine:
 
 * a publisher of sensor_msgs/JointState samples (a varied motion over the whole working range,
-  ``shoulder_ros.benchmarks.varied_motion``) on a fixed schedule, like a hardware-timed sensor:
+  ``shoulder_ros.motions.varied_motion``) on a fixed schedule, like a hardware-timed sensor:
   sample k is stamped with its scheduled time (system clock) and published then (monotonic
   clock); a late sample goes out at once, none is skipped. Regular stamps are what the node's
   count of lost samples relies on (a gap in the stamps);
@@ -75,8 +75,8 @@ def run_publisher(args) -> int:
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
 
-    from shoulder_ros.benchmarks import varied_motion
     from shoulder_ros.model.stream import DEFAULT_JOINT_NAMES
+    from shoulder_ros.motions import varied_motion
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     stop = _stop_flag()
@@ -233,7 +233,8 @@ def _slope_per_minute(t_s, y) -> float:
 
 # -- orchestration ---------------------------------------------------------------------------
 def run_soak(args) -> int:
-    from shoulder_ros.benchmarks import machine
+    from _common import machine
+
     from shoulder_ros.node.process import child_env
 
     domain = args.domain if args.domain is not None else 102 + os.getpid() % 100

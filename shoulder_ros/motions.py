@@ -11,6 +11,9 @@ Built-in motions:
 * ``abduction_external_rotation``: the same, with axial rotation going from 0 to 35 deg of
   external rotation (psi = -35 deg) on the same profile: the paper's end-range motion.
 
+:func:`varied_motion` is a long motion through the whole working range (random smooth sweeps),
+for the benchmarks, the soak run and tests that need every pose and solve status.
+
 CSV input (:class:`MotionCsv`, :func:`read_motion_csv`): UTF-8 text (a byte-order mark, as
 Excel writes it, is accepted), a header row, then one row per sample with a time column and the
 three angles. Column names are matched case-insensitively:
@@ -43,8 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MOTIONS", "builtin_motion", "read_motion_csv", "read_motion", "raised_cosine", "MotionError", "MotionCsv",
-           "CHUNK_ROWS", "ELBOW_MODES", "ELBOW_COLUMNS"]
+__all__ = ["MOTIONS", "builtin_motion", "varied_motion", "read_motion_csv", "read_motion", "raised_cosine",
+           "MotionError", "MotionCsv", "CHUNK_ROWS", "ELBOW_MODES", "ELBOW_COLUMNS"]
 
 MOTIONS = ("abduction", "abduction_external_rotation")
 
@@ -79,6 +82,28 @@ def builtin_motion(name: str, *, duration: float = 10.0, rate_hz: float = 100.0,
     q[:, 1] = math.radians(max_elevation_deg) * s
     if name == "abduction_external_rotation":
         q[:, 2] = -math.radians(external_rotation_deg) * s
+    return t, q
+
+
+def varied_motion(n: int, rate_hz: float = 1000.0, seed: int = 0):
+    """A long varied motion: (t, q) of ``n`` samples with smooth random sweeps over the whole working range.
+
+    Plane of elevation -30..120 deg, elevation 0..160 deg (through the hanging pose),
+    axial rotation -70..70 deg, each a sum of incommensurate sinusoids of 0.05-0.8 Hz
+    (frequencies and phases drawn from ``seed``).
+    """
+    if isinstance(n, bool) or not (isinstance(n, int) and n >= 1):
+        raise MotionError(f"n must be a positive number of samples, got {n!r}")
+    if isinstance(rate_hz, bool) or not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
+        raise MotionError(f"rate_hz must be a positive number, got {rate_hz!r}")
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / rate_hz
+    q = np.empty((n, 3))
+    for i, (lo, hi) in enumerate(((-30.0, 120.0), (0.0, 160.0), (-70.0, 70.0))):
+        f = rng.uniform(0.05, 0.8, 3)
+        ph = rng.uniform(0, 2 * math.pi, 3)
+        s = sum(np.sin(2 * math.pi * fk * t + pk) for fk, pk in zip(f, ph)) / 3.0  # in [-1, 1]
+        q[:, i] = np.radians(lo + (hi - lo) * 0.5 * (1.0 + s))
     return t, q
 
 

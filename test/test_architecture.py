@@ -36,6 +36,11 @@ RUNTIME_MODULES = frozenset({'shoulder_ros', 'shoulder_ros.runtime', 'shoulder_r
 #: (tools/validation_report/, imported by tools/validate.py alone)
 REPORT_PACKAGE = 'validation_report'
 REPORT_DIR = REPO_ROOT / 'tools' / REPORT_PACKAGE
+#: the benchmarks, outside the package: run as scripts (``shoulder-stability bench`` runs
+#: benchmarks/suite.py in a child process), never imported by the package; they import each
+#: other by file name, so each file's name is a module name the package must not import
+BENCHMARKS_DIR = REPO_ROOT / 'benchmarks'
+BENCHMARK_MODULES = frozenset({'benchmarks'} | {p.stem for p in BENCHMARKS_DIR.glob('*.py')})
 #: modules of the package that still define Markdown tables, and why
 MARKDOWN_ALLOWED = {
     # the moment-arm tables are shared by docs/validation.md and docs/anatomy.md (tools/derive_anatomy.py)
@@ -58,7 +63,7 @@ def is_stdlib(name: str) -> bool:
 
 
 def layer_of(module: str) -> str | None:
-    """``core``, ``runtime``, ``node``, ``bag``, ``commands``, ``analysis``, ``tooling`` or None."""
+    """``core``, ``runtime``, ``node``, ``bag``, ``commands``, ``analysis`` or None."""
     parts = module.split('.')
     if parts[0] != 'shoulder_ros':
         return None
@@ -73,8 +78,6 @@ def layer_of(module: str) -> str | None:
         return 'commands'
     if sub in ('validation', 'figures'):
         return 'analysis'
-    if sub == 'benchmarks':
-        return 'tooling'
     return None
 
 
@@ -84,9 +87,8 @@ RULES = {
     'runtime': {'core', 'runtime'},
     'node': {'core', 'runtime', 'node'},
     'bag': {'core', 'runtime', 'bag'},
-    'commands': {'core', 'runtime', 'node', 'bag', 'commands', 'analysis', 'tooling'},
+    'commands': {'core', 'runtime', 'node', 'bag', 'commands', 'analysis'},
     'analysis': {'core', 'runtime', 'analysis'},
-    'tooling': {'core', 'runtime', 'node', 'bag', 'commands', 'analysis', 'tooling'},
 }
 #: layers that must not import ROS packages (rclpy, message packages)
 ROS_FREE = {'core', 'runtime', 'analysis'}
@@ -154,6 +156,10 @@ def violations(module: str, source: str, is_package: bool) -> list[str]:
         if top in (REPORT_PACKAGE, 'tools'):
             bad.append(f'{where}: the report generators are for tools/validate.py alone')
             continue
+        if top in BENCHMARK_MODULES:
+            bad.append(f'{where}: the benchmarks (benchmarks/) are run by `shoulder-stability bench`, '
+                       'not imported by the package')
+            continue
         if top == 'shoulder_ros':
             if target is not None and target not in RULES[layer]:
                 bad.append(f'{where}: the {layer} layer may not import the {target} layer')
@@ -202,10 +208,26 @@ def test_the_exceptions_are_still_needed():
     ('shoulder_ros.model.core', 'def f():\n    import tools.validation_report.modes_page\n', 'for tools/validate.py alone'),
     ('shoulder_ros.validation.modes', 'from validation_report.findings_page import x\n', 'for tools/validate.py alone'),
     ('shoulder_ros.validation.runs', 'from ..bag import process\n', 'analysis layer may not import the bag'),
+    ('shoulder_ros.commands.bench', 'def f():\n    import suite\n', 'benchmarks (benchmarks/) are run by'),
+    ('shoulder_ros.runtime', 'from core import bench_core\n', 'benchmarks (benchmarks/) are run by'),
+    ('shoulder_ros.motions', 'from _common import percentiles\n', 'benchmarks (benchmarks/) are run by'),
+    ('shoulder_ros.commands.bench', 'import importlib\nimportlib.import_module("benchmarks.suite")\n',
+     'benchmarks (benchmarks/) are run by'),
 ])
 def test_a_broken_rule_is_found(module, source, fragment):
     found = violations(module, source, False)
     assert len(found) == 1 and fragment in found[0], found
+
+
+def test_the_benchmarks_live_outside_the_package():
+    """The benchmarks are the scripts of benchmarks/ (with their shared _common.py), run by
+    ``shoulder-stability bench`` through benchmarks/suite.py; the package holds none of them."""
+    assert {'_common', 'suite', 'core', 'batch', 'bag_throughput', 'live_latency', 'baselines'} <= BENCHMARK_MODULES
+    assert 'shoulder_ros.benchmarks' not in MODULES and not (PACKAGE_DIR / 'benchmarks').exists()
+    defined = {m: [n.name for n in ast.walk(ast.parse(p.read_text(encoding='utf-8')))
+                   if isinstance(n, ast.FunctionDef) and n.name.startswith('bench_')]
+               for m, p in MODULES.items()}
+    assert not any(defined.values()), {m: f for m, f in defined.items() if f}
 
 
 def test_relative_imports_resolve_to_modules():

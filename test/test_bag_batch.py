@@ -409,7 +409,7 @@ _RSS_CHILD = textwrap.dedent("""
 @pytest.mark.slow
 def test_memory_is_bounded_by_the_chunk_not_the_bag(tmp_path):
     from shoulder_ros.bag.motion import write_motion_bag
-    from shoulder_ros.benchmarks import varied_motion
+    from shoulder_ros.motions import varied_motion
 
     def run(n):
         work = tmp_path / str(n)

@@ -3,20 +3,34 @@
 The figures themselves depend on the machine and its load; what is checked is that each part
 ran on real inputs (the live part over real DDS with the node in its own process) and that its
 figures are consistent: counts add up, the SLSQP baseline agrees with the core, the OpenSim
-baseline wrote a joint reaction for every frame.
+baseline wrote a joint reaction for every frame. The benchmarks live outside the package, in
+benchmarks/ (installed as data under share/shoulder_ros/benchmarks): the command finds them in a
+checkout and in an installed layout, and says what is missing when it cannot.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from ros_support import child_env
-from shoulder_ros import benchmarks, cli
+from shoulder_ros import cli
+from shoulder_ros.commands import bench
+from test_packaging import _data_files
+
+REPO = Path(__file__).resolve().parents[1]
+# the benchmark modules import each other by file name, as when run as scripts
+sys.path.insert(0, str(REPO / "benchmarks"))
+import baselines  # noqa: E402
+import core  # noqa: E402
+import suite  # noqa: E402
 
 
 def _finite_positive(x) -> bool:
@@ -38,7 +52,7 @@ def test_every_part_runs_and_prints_its_figures(quick_run):
     assert data["errors"] == {}
     for tag in ("machine:", "[core]", "[outputs]", "[batch]", "[bag]", "[live]", "[slsqp]", "[opensim]", "[ratios]"):
         assert tag in out, tag
-    for name in benchmarks.MODES:
+    for name in core.MODES:
         assert name in out
     assert "load_average" in data["machine"] and data["machine"]["cpus"] >= 1
 
@@ -109,9 +123,7 @@ def test_baselines_agree_with_the_core(quick_run):
 
 
 def test_the_command_offers_every_part():
-    from shoulder_ros.commands import bench
-
-    assert bench.PARTS == benchmarks.PARTS
+    assert bench.PARTS == suite.PARTS
 
 
 def test_usage_errors(tmp_path, capsys):
@@ -122,6 +134,80 @@ def test_usage_errors(tmp_path, capsys):
     assert cli.main(["bench", "--quick", "--part", "batch", "--json", str(tmp_path / "no" / "b.json")]) == 2
     assert "does not exist" in capsys.readouterr().err
     with pytest.raises(ValueError, match="frames must be an integer of at least 6"):
-        benchmarks.bench_opensim(3)
+        baselines.bench_opensim(3)
     with pytest.raises(ValueError, match="unknown benchmark part"):
-        benchmarks.run(["core", "speed"])
+        suite.run(["core", "speed"])
+
+
+def test_the_command_finds_the_benchmarks_of_the_checkout():
+    assert bench.benchmarks_dir() == REPO / "benchmarks"
+    assert bench.benchmarks_search_paths()[0] == REPO / "benchmarks"
+
+
+def test_setup_installs_every_benchmark_as_data():
+    files = _data_files()["share/shoulder_ros/benchmarks"]
+    assert sorted(files) == sorted(f"benchmarks/{p.name}" for p in (REPO / "benchmarks").glob("*.py"))
+    assert "benchmarks/suite.py" in files and "benchmarks/_common.py" in files
+
+
+def _install(prefix: Path, with_benchmarks: bool) -> Path:
+    """The package and its data files in ``prefix`` as pip lays them out (no source tree beside it)."""
+    site = prefix / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "site-packages"
+    shutil.copytree(REPO / "shoulder_ros", site / "shoulder_ros", ignore=shutil.ignore_patterns("__pycache__"))
+    share = prefix / "share" / "shoulder_ros"
+    shutil.copytree(REPO / "config", share / "config")
+    if with_benchmarks:
+        (share / "benchmarks").mkdir(parents=True)
+        for f in _data_files()["share/shoulder_ros/benchmarks"]:
+            shutil.copy(REPO / f, share / "benchmarks")
+    # the model files are found through the ament index of the prefix (not sys.prefix: that is the venv)
+    index = prefix / "share" / "ament_index" / "resource_index" / "packages"
+    index.mkdir(parents=True)
+    (index / "shoulder_ros").write_text("", encoding="utf-8")
+    return site
+
+
+def _run_installed(tmp_path: Path, site: Path, prefix: Path, *args) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in child_env().items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
+    env.update(PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(prefix))
+    code = "import sys\nfrom shoulder_ros.cli import main\nsys.exit(main(sys.argv[1:]))\n"
+    return subprocess.run([sys.executable, "-c", code, "bench", *args], env=env, cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300, check=False)
+
+
+@pytest.fixture
+def no_installed_benchmarks():
+    installed = Path(sys.prefix) / "share" / "shoulder_ros" / "benchmarks"
+    if (installed / bench.SUITE).is_file():
+        pytest.skip(f"{installed} holds installed benchmarks, which every install of this Python would find")
+
+
+@pytest.mark.usefixtures("no_installed_benchmarks")
+def test_an_installed_package_runs_the_benchmarks_from_its_share_folder(tmp_path):
+    prefix = tmp_path / "install"
+    site = _install(prefix, with_benchmarks=True)
+    out = tmp_path / "batch.json"
+    proc = _run_installed(tmp_path, site, prefix, "--quick", "--part", "batch", "--json", str(out))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "[batch] solve_batch of 2000 samples" in proc.stdout
+    data = json.loads(out.read_text())
+    assert data["errors"] == {} and sum(data["batch"]["statuses"].values()) == 2000
+    # the installed package, not the checkout, found them in its share folder
+    check = subprocess.run([sys.executable, "-c", "import shoulder_ros.commands.bench as b; print(b.benchmarks_dir())"],
+                           env=dict(child_env(), PYTHONPATH=str(site)), cwd=tmp_path, capture_output=True, text=True,
+                           check=True)
+    assert check.stdout.strip() == str(prefix / "share" / "shoulder_ros" / "benchmarks")
+
+
+@pytest.mark.usefixtures("no_installed_benchmarks")
+def test_missing_benchmarks_are_a_clear_error(tmp_path):
+    prefix = tmp_path / "install"
+    site = _install(prefix, with_benchmarks=False)
+    proc = _run_installed(tmp_path, site, prefix, "--quick", "--part", "batch")
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    err = proc.stderr
+    assert "shoulder-stability bench: error: the benchmarks folder is missing: no suite.py in" in err, err
+    assert str(prefix / "share" / "shoulder_ros" / "benchmarks") in err and str(site / "benchmarks") in err
+    assert "Traceback" not in err
+    with pytest.raises(bench.BenchmarksNotFound, match="no suite.py in .*nowhere"):
+        bench.benchmarks_dir([tmp_path / "nowhere"])

@@ -16,10 +16,11 @@ import time
 import numpy as np
 import pytest
 
-from shoulder_ros import benchmarks, outputs
+from shoulder_ros import outputs
 from shoulder_ros import codec
 from shoulder_ros.model import ShoulderModel
 from shoulder_ros.model.stream import DEFAULT_JOINT_NAMES, StabilityStream
+from shoulder_ros.motions import varied_motion
 from shoulder_ros.node import messages
 
 
@@ -39,7 +40,7 @@ def outputs_of_a_motion(request):
     preset, mode = request.param
     model = ShoulderModel.from_config(preset=preset, load_sharing_mode=mode)
     stream = StabilityStream(model)
-    t, q = benchmarks.varied_motion(1500, 200.0, seed=7)
+    t, q = varied_motion(1500, 200.0, seed=7)
     outs = [stream.process(1_704_067_200_000_000_000 + round(tk * 1e9), DEFAULT_JOINT_NAMES, qk.tolist())
             for tk, qk in zip(t, q)]
     return model, stream, [o for o in outs if hasattr(o, "result")], mode
@@ -121,7 +122,7 @@ def test_node_serializers_decode_with_the_ros_type_support():
 
     model = ShoulderModel.from_config()
     stream = StabilityStream(model)
-    t, q = benchmarks.varied_motion(60, 100.0, seed=8)
+    t, q = varied_motion(60, 100.0, seed=8)
     outs = [stream.process(10**18 + round(tk * 1e9), DEFAULT_JOINT_NAMES, qk.tolist()) for tk, qk in zip(t, q)]
     out = [o for o in outs if hasattr(o, "result")][-1]
     msgs = list(outputs.sample_messages(out, "glenoid", "paper"))

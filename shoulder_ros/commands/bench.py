@@ -1,13 +1,18 @@
 """``shoulder-stability bench``: measure the speed of the core, the offline tools and the live node.
 
-Runs the benchmarks of :mod:`shoulder_ros.benchmarks` and prints their figures; ``--json``
-keeps them. The live part starts ``stability_node`` and a publisher as child processes over
-DDS (in a ROS domain of its own, discovering only this machine).
+The benchmarks are not part of the package: they live in the ``benchmarks/`` folder of the
+source tree, which setup.py also installs as data under ``share/shoulder_ros/benchmarks``.
+This command finds that folder (:func:`benchmarks_dir`) and runs its ``suite.py`` with the
+options given, in a child process of the same Python, passing its output and exit status on;
+``--json`` keeps the figures. The live part starts ``stability_node`` and a publisher as child
+processes over DDS (in a ROS domain of its own, discovering only this machine).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -42,13 +47,54 @@ examples:
   shoulder-stability bench --part core --part batch
   shoulder-stability bench --quick --json bench.json
 
+The benchmarks are the scripts of the benchmarks/ folder (each part also runs alone, with its
+own options: docs/performance.md); this command runs its suite.py, found beside the package in a
+source checkout or under share/shoulder_ros/benchmarks of the install.
+
 exit status: 0 when every part ran, 1 when a part failed (its error is printed, the other parts'
-figures too), 2 on a usage error.
+figures too) or the benchmarks folder is missing, 2 on a usage error.
 """
 
 
-#: the parts of :data:`shoulder_ros.benchmarks.PARTS` (not imported here: the dispatcher stays light)
+#: the parts of ``PARTS`` in ``benchmarks/suite.py`` (which the package does not import)
 PARTS = ("core", "batch", "bag", "live", "baselines")
+#: the file of the benchmarks folder this command runs
+SUITE = "suite.py"
+
+
+class BenchmarksNotFound(FileNotFoundError):
+    """The benchmarks folder (holding ``suite.py``) is in none of the places looked at."""
+
+
+def benchmarks_search_paths() -> list[Path]:
+    """Folders where the benchmarks may be, in order.
+
+    1. ``benchmarks/`` beside the package folder (the source checkout, an editable install);
+    2. ``<prefix>/share/shoulder_ros/benchmarks`` of the prefix the package is installed in
+       (``<prefix>/lib/pythonX.Y/site-packages/shoulder_ros``: pip or colcon);
+    3. the same under ``sys.prefix``;
+    4. the same under every prefix of ``AMENT_PREFIX_PATH``.
+    """
+    package = Path(__file__).resolve().parents[1]
+    share = Path("share") / "shoulder_ros" / "benchmarks"
+    paths = [package.parent / "benchmarks"]
+    if len(package.parents) > 3:
+        paths.append(package.parents[3] / share)
+    paths.append(Path(sys.prefix) / share)
+    paths += [Path(p) / share for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return list(dict.fromkeys(paths))
+
+
+def benchmarks_dir(paths=None) -> Path:
+    """The first of ``paths`` (default :func:`benchmarks_search_paths`) that holds ``suite.py``."""
+    paths = benchmarks_search_paths() if paths is None else [Path(p) for p in paths]
+    for folder in paths:
+        if (folder / SUITE).is_file():
+            return folder
+    raise BenchmarksNotFound(
+        f"the benchmarks folder is missing: no {SUITE} in " + ", ".join(str(p) for p in paths)
+        + ". The benchmarks live in benchmarks/ of the source checkout, and `pip install` or colcon install "
+          "them to share/shoulder_ros/benchmarks; run from a checkout or reinstall the package")
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -64,23 +110,24 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run_bench(args) -> int:
-    from .. import benchmarks  # noqa: PLC0415
-
     parts = args.part or ["all"]
-    selected = PARTS if "all" in parts else tuple(dict.fromkeys(parts))
     if args.json is not None and args.json.parent and not args.json.parent.is_dir():
         print(f"shoulder-stability bench: error: --json {args.json}: folder {args.json.parent} does not exist",
               file=sys.stderr)
         return 2
-    print(f"benchmarks: {', '.join(selected)}{' (quick)' if args.quick else ''}", file=sys.stderr, flush=True)
-    results = benchmarks.run(selected, quick=args.quick,
-                             progress=lambda text: print(f"  {text}", file=sys.stderr, flush=True))
-    print(benchmarks.report(results), flush=True)
+    try:
+        folder = benchmarks_dir()
+    except BenchmarksNotFound as err:
+        print(f"shoulder-stability bench: error: {err}", file=sys.stderr)
+        return 1
+    command = [sys.executable, str(folder / SUITE), *(w for p in parts for w in ("--part", p))]
+    if args.quick:
+        command.append("--quick")
     if args.json is not None:
+        command += ["--json", str(args.json.resolve())]
+    with subprocess.Popen(command) as proc:
         try:
-            args.json.write_text(benchmarks.to_json(results) + "\n", encoding="utf-8")
-        except OSError as err:
-            print(f"shoulder-stability bench: error: cannot write --json {args.json}: {err.strerror or err}",
-                  file=sys.stderr)
-            return 1
-    return 1 if results["errors"] else 0
+            code = proc.wait()
+        except KeyboardInterrupt:  # the child has the same signal: let it stop and report
+            code = proc.wait()
+    return code if code >= 0 else 128 - code  # ended by a signal: as a shell reports it
