@@ -1,6 +1,6 @@
 """``bag process`` in chunks through the batch path against the per-sample stream, bag for bag.
 
-The reference is ``bag process`` with ``batch=False``: every sample through
+The reference is ``bag process`` with ``batch=False`` (``--per-sample``): every sample through
 :meth:`StabilityStream.process` as the node runs it (itself checked against a direct stream in
 test_bag_process.py). The chunked run must give the same messages at the same log times, each
 number within 1e-9 of its field's scale over the bag, the same counts and the same table,
@@ -49,18 +49,7 @@ def _field(path):
     return tuple(p for p in path if not isinstance(p, int))
 
 
-def _on_rim(model, est: dict) -> bool:
-    """The estimate's contact force lies on the rim of the stability region, to rounding."""
-    bsa = model.anatomy.glenoid.balance_stability_angles
-    f = est["contact_force"]
-    depth = max(-f["z"], 1e-12)
-    ta = math.tan(bsa["anterior"] if f["x"] >= 0 else bsa["posterior"])
-    ts = math.tan(bsa["superior"] if f["y"] >= 0 else bsa["inferior"])
-    t2 = (f["x"] / (depth * ta)) ** 2 + (f["y"] / (depth * ts)) ** 2
-    return abs(t2 - 1.0) < 1e-9
-
-
-def compare_bags(ref_path, got_path, model, inputs) -> dict:
+def compare_bags(ref_path, got_path, inputs) -> dict:
     """Assert that two processed bags hold the same messages to TOL; returns counts of what was compared.
 
     ``inputs``: the topics of the input bag (copied byte for byte).
@@ -71,7 +60,7 @@ def compare_bags(ref_path, got_path, model, inputs) -> dict:
 
     with Reader(ref_path) as r:
         types = {c.topic: c.msgtype for c in r.connections}
-    stats = {"messages": 0, "numbers": 0, "rim_flips": 0}
+    stats = {"messages": 0, "numbers": 0}
     for topic, msgs in ref.items():
         other = got[topic]
         assert [t for t, _ in msgs] == [t for t, _ in other], topic
@@ -98,8 +87,6 @@ def compare_bags(ref_path, got_path, model, inputs) -> dict:
                     tol = TOL_FIELD.get(path[-1], TOL)
                     assert abs(x - y) <= tol * scale[_field(path)], (topic, k, path, x, y)
                     stats["numbers"] += 1
-                elif x != y and path[-1] == "inside_stability_region" and _on_rim(model, a):
-                    stats["rim_flips"] += 1  # decided by rounding on the rim itself, live as offline
                 else:
                     assert x == y, (topic, k, path, x, y)
             if topic.endswith("diagnostics"):
@@ -133,8 +120,6 @@ def compare_tables(ref_csv, got_csv):
             if _number(a[c]) and _number(b[c]) and any(ch in a[c] + b[c] for ch in ".en"):
                 # %.9g: the 9th digit may round either way
                 assert abs(float(a[c]) - float(b[c])) <= 1e-8 * scale[c] + 1e-9 * abs(float(a[c])), (c, a[c], b[c])
-            elif c == "inside_region" and a[c] != b[c]:
-                continue  # on the rim (checked on the bags)
             else:
                 assert a[c] == b[c], (c, a[c], b[c])
 
@@ -151,7 +136,7 @@ def both(tmp_path, records, chunk, parameters=None, csv_out=True):
     """Process ``records`` per sample and in chunks; returns (summary per sample, chunked, model)."""
     inp = write_bag(tmp_path / "in", records)
     params = parameters or {}
-    ref = process_bag(inp, tmp_path / "ref", ProcessOptions(parameters=params),
+    ref = process_bag(inp, tmp_path / "ref", ProcessOptions(parameters=params, batch=False),
                       csv=tmp_path / "ref.csv" if csv_out else None)
     got = process_bag(inp, tmp_path / "got", ProcessOptions(parameters=params, batch=True, chunk_samples=chunk),
                       csv=tmp_path / "got.csv" if csv_out else None)
@@ -228,7 +213,7 @@ def test_chunked_bag_equals_the_per_sample_bag_with_loads_between_samples(tmp_pa
     ref, got, model = both(tmp_path, records, chunk)
     assert ref.processed == got.processed == 401 and got.hand_load.accepted == 20 and got.wrench.accepted == 40
     assert_same_summary(ref, got)
-    stats = compare_bags(tmp_path / "ref", tmp_path / "got", model, set(read_bag(tmp_path / "in")))
+    stats = compare_bags(tmp_path / "ref", tmp_path / "got", set(read_bag(tmp_path / "in")))
     assert stats["messages"] > 7 * 401 and stats["numbers"] > 100_000
     compare_tables(tmp_path / "ref.csv", tmp_path / "got.csv")
     assert temp_leftovers(tmp_path) == []
@@ -245,7 +230,7 @@ def test_chunked_bag_equals_the_per_sample_bag_with_faults_gaps_and_a_new_timeli
     assert got.lost_from_stamp_gaps >= 6 and got.pauses >= 1 and got.zero_stamps == 1
     assert got.hand_load.rejected["hand_load_non_finite"] == 1 and got.wrench.rejected["wrench_wrong_frame"] == 1
     assert_same_summary(ref, got)
-    compare_bags(tmp_path / "ref", tmp_path / "got", model, set(read_bag(tmp_path / "in")))
+    compare_bags(tmp_path / "ref", tmp_path / "got", set(read_bag(tmp_path / "in")))
     compare_tables(tmp_path / "ref.csv", tmp_path / "got.csv")
     diag = [codec.plain(codec.deserialize(raw, "diagnostic_msgs/msg/DiagnosticArray"))
             for _, raw in read_bag(tmp_path / "got")["/diagnostics"]]
@@ -270,7 +255,7 @@ def test_paper_preset_and_an_elbow_joint_with_a_force_sensor(tmp_path):
     ref, got, model = both(tmp_path, sorted(recs, key=lambda r: r[2]), 32, params)
     assert got.processed == 401 and got.wrench.accepted == 41
     assert_same_summary(ref, got)
-    compare_bags(tmp_path / "ref", tmp_path / "got", model, set(read_bag(tmp_path / "in")))
+    compare_bags(tmp_path / "ref", tmp_path / "got", set(read_bag(tmp_path / "in")))
     compare_tables(tmp_path / "ref.csv", tmp_path / "got.csv")
 
 
@@ -361,9 +346,7 @@ def test_chunked_stream_equals_the_stream_field_by_field_and_its_counters():
         y = getattr(B, name)
         if name == "compute_time":
             continue
-        if name == "inside_region":
-            assert np.mean(x != y) < 0.2  # on the rim only (checked on the bags)
-        elif np.asarray(x).dtype.kind in "biu":
+        if np.asarray(x).dtype.kind in "biu":
             np.testing.assert_array_equal(x, y, err_msg=name)
         else:
             scale = max(1.0, float(np.abs(x).max()))
@@ -469,16 +452,25 @@ def test_the_command_line_batch_option(tmp_path, capsys):
     from test_bag_process import run_cli
 
     inp = write_bag(tmp_path / "in", session(duration=1.0, rate_hz=100.0))
-    code, _, err = run_cli(capsys, "process", inp, "-o", tmp_path / "ref", "--csv", tmp_path / "ref.csv")
+    code, _, err = run_cli(capsys, "process", inp, "-o", tmp_path / "ref", "--csv", tmp_path / "ref.csv",
+                           "--per-sample")
     assert code == 0, err
     code, text, err = run_cli(capsys, "process", inp, "-o", tmp_path / "got", "--csv", tmp_path / "got.csv",
-                              "--batch", "--chunk", "16")
+                              "--chunk", "16")  # the batch path is the default
     assert code == 0, err
     assert "/joint_states: 101 read = 101 processed" in text
-    compare_bags(tmp_path / "ref", tmp_path / "got", ShoulderModel.from_config(), set(read_bag(inp)))
+    compare_bags(tmp_path / "ref", tmp_path / "got", set(read_bag(inp)))
     compare_tables(tmp_path / "ref.csv", tmp_path / "got.csv")
-    code, _, err = run_cli(capsys, "process", inp, "-o", tmp_path / "bad", "--batch", "--chunk", "0")
+    code, _, err = run_cli(capsys, "process", inp, "-o", tmp_path / "again", "--batch")  # explicit, the same
+    assert code == 0, err
+    compare_bags(tmp_path / "got", tmp_path / "again", set(read_bag(inp)))
+    code, _, err = run_cli(capsys, "process", inp, "-o", tmp_path / "bad", "--chunk", "0")
     assert code == 2 and "chunk_samples (--chunk) must be a whole number of samples in [1, 100000], got 0" in err
+    code, _, err = run_cli(capsys, "process", inp, "-o", tmp_path / "bad", "--per-sample", "--chunk", "16")
+    assert code == 2 and "--per-sample has none" in err
+    with pytest.raises(SystemExit) as exc:  # argparse's usage error
+        run_cli(capsys, "process", inp, "-o", tmp_path / "bad", "--per-sample", "--batch")
+    assert exc.value.code == 2 and "not allowed with argument" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
 
 
@@ -500,7 +492,7 @@ def test_a_sample_whose_marker_cannot_be_built_is_counted_alike(tmp_path, monkey
     ref, got, model = both(tmp_path, records, 16)
     assert got.joint.rejected["output_error"] == ref.joint.rejected["output_error"] > 3
     assert_same_summary(ref, got)
-    compare_bags(tmp_path / "ref", tmp_path / "got", model, set(read_bag(tmp_path / "in")))
+    compare_bags(tmp_path / "ref", tmp_path / "got", set(read_bag(tmp_path / "in")))
     compare_tables(tmp_path / "ref.csv", tmp_path / "got.csv")
 
 

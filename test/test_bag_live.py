@@ -30,13 +30,25 @@ from test_bag_process import JS, MS, T0, WS, decoded, joint_state, read_bag, ses
 BIN = Path(sys.executable).parent
 
 
-def _close(a, b, rel=1e-9):
+def _magnitude(v) -> float:
+    """The largest finite magnitude in a message field (nested dicts and lists)."""
+    if isinstance(v, dict):
+        return max([0.0] + [_magnitude(x) for x in v.values()])
+    if isinstance(v, (list, tuple)):
+        return max([0.0] + [_magnitude(x) for x in v])
+    if isinstance(v, float) and math.isfinite(v):
+        return abs(v)
+    return 0.0
+
+
+def _close(a, b, tol):
+    """``a`` equals ``b`` to ``tol`` for numbers (bag process solves in chunks: equal to rounding)."""
     if isinstance(b, dict):
-        return a.keys() == b.keys() and all(_close(a[k], b[k], rel) for k in b)
+        return a.keys() == b.keys() and all(_close(a[k], b[k], tol) for k in b)
     if isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(_close(x, y, rel) for x, y in zip(a, b))
+        return len(a) == len(b) and all(_close(x, y, tol) for x, y in zip(a, b))
     if isinstance(b, float):
-        return math.isclose(a, b, rel_tol=rel, abs_tol=1e-12)
+        return math.isclose(a, b, rel_tol=0.0, abs_tol=tol)
     return a == b
 
 
@@ -109,9 +121,14 @@ def test_replay_into_live_node_matches_bag_process(tmp_path, executor, spin_unti
     assert len(live) == n, (f"the node published {len(live)} of {n} estimates; missing stamps {missing[:5]}\n"
                             f"{node_text}\nbag play:\n{play_err}")
     applied = 0
+    for e in live + offline:
+        e.pop("compute_time")
+    # 1e-9 of each field's largest magnitude over the session (and of 1), as test_bag_batch.py
+    tol = {key: 1e-9 * max(1.0, max(_magnitude(e[key]) for e in offline)) for key in offline[0]}
     for k, (a, b) in enumerate(zip(live, offline)):
-        a.pop("compute_time"), b.pop("compute_time")
-        assert _close(a, b), f"sample {k} differs: " + ", ".join(key for key in b if not _close(a[key], b[key]))
+        assert a.keys() == b.keys()
+        bad = [key for key in b if not _close(a[key], b[key], tol[key])]
+        assert not bad, f"sample {k} differs: {', '.join(bad)}"
         applied += a["rotator_cuff"] != offline[0]["rotator_cuff"]
     assert applied > n // 2  # the estimates change along the motion (a comparison of constants proves nothing)
 

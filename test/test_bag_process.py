@@ -157,7 +157,7 @@ def test_round_trip_matches_the_core(tmp_path, storage, version):
     records = session()
     inp = write_bag(tmp_path / "in", records, storage=storage, version=version, qos={"/joint_states": [best_effort]})
     out = tmp_path / "out"
-    summary = process_bag(inp, out, ProcessOptions(storage=storage, version=version))
+    summary = process_bag(inp, out, ProcessOptions(storage=storage, version=version, batch=False))
 
     stream, ref, _ = direct_run(records)
     n_js = sum(r[0] == "/joint_states" for r in records)
@@ -215,7 +215,7 @@ def test_round_trip_matches_the_core(tmp_path, storage, version):
 def test_csv_is_the_table_of_the_core(tmp_path):
     records = session(duration=1.0, extras=False)
     inp = write_bag(tmp_path / "in", records)
-    summary = process_bag(inp, tmp_path / "out", csv=tmp_path / "table.csv")
+    summary = process_bag(inp, tmp_path / "out", ProcessOptions(batch=False), csv=tmp_path / "table.csv")
     _, ref, _ = direct_run(records)
     assert summary.csv_rows == len(ref) == 101
     stamps = np.array([o.stamp_ns for _, o in ref])
@@ -259,7 +259,7 @@ def test_bare_mcap_file_and_node_parameters(tmp_path):
     bare = tmp_path / "bare.mcap"
     shutil.copy(inp / "in.mcap", bare)
     params = {"threshold_deg": 5.0, "frame_id": "glenoid_r", "body_mass_kg": 80.0, "marker_rate_hz": 0.0}
-    process_bag(bare, tmp_path / "out", ProcessOptions(parameters=params, namespace="/right"))
+    process_bag(bare, tmp_path / "out", ProcessOptions(parameters=params, namespace="/right", batch=False))
     model = ShoulderModel.from_config(None, threshold_deg=5.0, body_mass_kg=80.0)
     _, ref, _ = direct_run(records, model)
     est = decoded(tmp_path / "out", "/right/stability")

@@ -203,6 +203,20 @@ def test_stability_rim_is_the_boundary_of_inside_region(model):
             assert bool(inside_region(tuple(np.array(c) for c in force), bsa)) is expect
 
 
+def test_a_force_on_the_rim_to_rounding_counts_as_inside(model):
+    # the constrained load sharing puts the force on the rim: within RIM_TOLERANCE of the
+    # region's ellipse it is inside (live and in chunks offline alike), beyond it outside
+    from shoulder_ros.model.stability import RIM_TOLERANCE
+
+    bsa = model.anatomy.glenoid.balance_stability_angles
+    for ta, ts, c, s in ((math.tan(bsa["anterior"]), math.tan(bsa["superior"]), 0.6, 0.8),
+                         (math.tan(bsa["posterior"]), math.tan(bsa["inferior"]), -0.8, -0.6)):
+        for t2, expect in ((1.0, True), (1.0 + 0.5 * RIM_TOLERANCE, True), (1.0 + 4 * RIM_TOLERANCE, False)):
+            k = math.sqrt(t2)
+            force = (np.array(ta * c * k * 300.0), np.array(ts * s * k * 300.0), np.array(-300.0))
+            assert bool(inside_region(force, bsa)) is expect, (t2, c)
+
+
 def test_figure_functions_draw_several_sets(pure, pure_2kg, combined, model, tmp_path):
     sets = [pure, pure_2kg]
     figs = {

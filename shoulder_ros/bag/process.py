@@ -21,8 +21,8 @@ for bytes that are not a JointState), and likewise for the auxiliary topics. The
 CSV are written to a temporary folder next to the output and moved into place only when
 complete (:class:`~shoulder_ros.bag.writer.AtomicOutput`).
 
-With ``batch=True`` (``--batch``) the samples are solved in chunks through the model's batch
-path (:class:`~shoulder_ros.model.chunked.ChunkedStream`: what depends on the order of the
+By default (``batch=True``; ``--per-sample`` turns it off) the samples are solved in chunks
+through the model's batch path (:class:`~shoulder_ros.model.chunked.ChunkedStream`: what depends on the order of the
 messages stays per sample and is the stream's) and each chunk's messages are written as CDR
 bytes at once (:class:`~shoulder_ros.bag.columns.ChunkEncoder`); the writes wait, in message
 order, until their chunk is solved, and a chunk is solved before every diagnostics tick. The
@@ -106,10 +106,10 @@ class ProcessOptions:
     copy_inputs: bool = True
     skip_corrupt: bool = False  # read an mcap chunk by chunk and skip damaged chunks (counted in the summary)
     #: solve the samples in chunks through the model's batch path
-    #: (:class:`~shoulder_ros.model.chunked.ChunkedStream`): the node's outputs to rounding (1e-9
-    #: of each field's scale), several times faster. False (default): one by one through the
-    #: stream, bit for bit the node's.
-    batch: bool = False
+    #: (:class:`~shoulder_ros.model.chunked.ChunkedStream`, the default): the node's outputs to
+    #: rounding (1e-9 of each field's scale), several times faster. False (``--per-sample``): one
+    #: by one through the stream, bit for bit the node's.
+    batch: bool = True
     chunk_samples: int = 1024  # samples per chunk of the batch path
 
     def validated(self) -> "ProcessOptions":
@@ -565,7 +565,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                             try:
                                 marker = serialize(outputs.MARKERS_TYPE, outputs.marker_array(
                                     chunk.output(k), model.anatomy, frame_id), store)
-                            except MessageBuildError:  # as without --batch: the sample is not published
+                            except MessageBuildError:  # as per sample: the sample is not published
                                 emit(chunk.output(k), log_ns)
                                 continue
                         for topic, buf in rows:

@@ -56,12 +56,14 @@ def add_parser(subparsers) -> None:
     pp.add_argument("--skip-corrupt", action="store_true",
                     help="read an mcap input chunk by chunk and process the readable chunks of a damaged file "
                          "(the summary names what was skipped); without it a damaged file is refused")
-    pp.add_argument("--batch", action="store_true",
-                    help="solve the samples in chunks through the model's batch path: several times faster, the "
-                         "node's outputs to rounding (1e-9 of each field's scale; see docs/bags.md); without it "
-                         "one by one as the node does, bit for bit")
-    pp.add_argument("--chunk", type=int, default=1024, metavar="N",
-                    help="samples per chunk of --batch (default 1024; memory grows with it, not with the bag)")
+    way = pp.add_mutually_exclusive_group()
+    way.add_argument("--batch", dest="batch", action="store_true", default=True,
+                     help="solve the samples in chunks through the model's batch path (the default): the node's "
+                          "outputs to rounding (1e-9 of each field's scale; see docs/bags.md), several times faster")
+    way.add_argument("--per-sample", dest="batch", action="store_false",
+                     help="solve the samples one by one, as the node does: its outputs bit for bit, slower")
+    pp.add_argument("--chunk", type=int, default=None, metavar="N",
+                    help="samples per chunk of the batch path (default 1024; memory grows with it, not with the bag)")
     node = pp.add_argument_group(
         "estimator settings", "The live node's parameters, so that the results equal the node's: a parameters "
         "file first, then the options below, then --set. Unset ones take the node's defaults.")
@@ -310,7 +312,9 @@ def run_process(args) -> int:
                               wrench_topic=args.wrench_topic, parameters=_node_parameters(args),
                               namespace=args.namespace, storage=args.storage, version=args.bag_version,
                               overwrite=args.overwrite, skip_corrupt=args.skip_corrupt, batch=args.batch,
-                              chunk_samples=args.chunk).validated()
+                              **({} if args.chunk is None else {"chunk_samples": args.chunk})).validated()
+        if args.chunk is not None and not args.batch:
+            raise ValueError("--chunk sets the chunks of the batch path; --per-sample has none")
         if args.jobs is not None and args.jobs < 1:
             raise ValueError(f"--jobs must be a positive integer, got {args.jobs}")
         if args.scheduler is not None and args.engine == "local":

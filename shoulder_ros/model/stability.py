@@ -32,10 +32,18 @@ import numpy as np
 from .vec3 import ARRAY
 
 __all__ = ["StabilityState", "locus", "force_angles", "inside_region", "StabilityMonitor",
-           "rim_directions", "region_polygon"]
+           "rim_directions", "region_polygon", "RIM_TOLERANCE"]
 
 #: A force whose magnitude is below this [N] has no direction (no locus, no angles).
 MIN_FORCE = 1e-9
+#: A force on the rim of the stability region to within this much of the region's ellipse
+#: (``t^2 - 1``, dimensionless) counts as inside. The constrained load sharing puts the contact
+#: force exactly on the rim when it has to (a vertex of the inscribed polygon lies on the
+#: ellipse); there the strict test would be decided by the last bits of the force, and two
+#: evaluations equal to rounding (live, and in chunks offline) could disagree. 1e-9 is about
+#: 1e6 times the rounding of ``t^2`` (1e-16 relative per operation) and corresponds to a
+#: direction 5e-10 of the stability angle outside the rim: nothing a measurement can resolve.
+RIM_TOLERANCE = 1e-9
 
 
 class StabilityState(enum.IntEnum):
@@ -64,11 +72,12 @@ def force_angles(f, m=ARRAY):
 
 
 def inside_region(f, bsa: dict, m=ARRAY):
-    """True where force ``f`` (component form) points into the fossa inside the stability region."""
+    """True where force ``f`` (component form) points into the fossa inside the stability region
+    (its rim included, to :data:`RIM_TOLERANCE`)."""
     depth = m.maximum(-f[2], MIN_FORCE)
     t_ap = f[0] / (depth * m.where(f[0] >= 0.0, math.tan(bsa["anterior"]), math.tan(bsa["posterior"])))
     t_si = f[1] / (depth * m.where(f[1] >= 0.0, math.tan(bsa["superior"]), math.tan(bsa["inferior"])))
-    return (t_ap * t_ap + t_si * t_si <= 1.0) & (f[2] < 0.0)
+    return (t_ap * t_ap + t_si * t_si <= 1.0 + RIM_TOLERANCE) & (f[2] < 0.0)
 
 
 def rim_directions(bsa: dict, n: int) -> np.ndarray:
