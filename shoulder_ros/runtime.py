@@ -11,12 +11,13 @@ Model parameters map one to one onto the validated model settings
 (:class:`shoulder_ros.model.config.Settings`, same flat names): they are passed to
 ``ShoulderModel.from_config`` and the model's own validation gives the error message. Their
 default is ``None`` here, meaning "the value of the model file (``model_config``, or the
-``preset``)": the node declares them with the effective values of that file, so ``ros2 param
-get`` shows what is used. Each is declared in table order with the effective value of the model
-built from the file and the overrides declared before it, so a value that depends on another
-(the de Leva arm length on ``sex``, the head radius on ``geometry_scale``) shows what is used;
-dependencies therefore go from earlier to later entries. Their ranges repeat the bounds of the
-settings (a test checks that they agree) so that tools such as rqt_reconfigure show them.
+``preset``)". :func:`model_overrides` takes the ones given, in table order, and
+:func:`model_from_parameters` builds the model once from the file and all of them; the node
+then declares every model parameter with the effective value of that model, so ``ros2 param
+get`` shows what is used, including a value that depends on another (the de Leva arm length on
+``sex``, the head radius on ``geometry_scale``). Their ranges, strict minima and units are the
+bounds of the settings (:data:`shoulder_ros.model.config.BOUNDS`, the one declaration, which
+``Settings.validated`` checks) so that tools such as rqt_reconfigure show them.
 
 Types follow ROS: a parameter keeps the type it is given, so a double must be written with a
 decimal point (``3.0``, not ``3``) and an array of doubles as floats; :func:`check_parameters`
@@ -28,6 +29,11 @@ Node parameters (topics, queues, timeouts, frames) are validated here, by :func:
 makes the warning settings :data:`LOCKABLE` (``threshold_deg``, ``hysteresis_deg``) read-only
 for the life of the node: :func:`is_read_only` says which parameters are, and the node declares
 them so (``ros2 param describe`` shows it; ``ros2 param set`` is refused with a reason).
+
+Policies shared by the node and ``bag process``, so that live and offline outputs agree:
+:func:`undeclared` and its two messages (a set of values at start, a change at run time),
+:class:`MarkerSchedule` (which samples get markers: a grid on the sample stamps) and
+:func:`diagnostics_status` (the ``/diagnostics`` status of a stream).
 """
 
 from __future__ import annotations
@@ -36,14 +42,15 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .model.config import PRESETS, SESSION_GAP_MIN_S
+from .model.config import BOUNDS, PRESETS
 from .model.stream import DEFAULT_JOINT_NAMES, sensor_transform
 from .model.validation import ConfigError, as_float, as_vector, quote, read_yaml
 
 __all__ = ['ParamSpec', 'PARAMS', 'PARAMS_BY_NAME', 'NODE_NAME', 'MODEL_SETTING_PARAMS', 'LOCK_PARAM', 'LOCKABLE',
            'check_value', 'is_read_only', 'node_parameters_from_file', 'model_from_parameters',
            'stream_from_parameters', 'sensor_parameters', 'check_parameters', 'check_type', 'ROS_OWN_PARAMETERS',
-           'TYPES']
+           'TYPES', 'model_overrides', 'undeclared', 'unknown_parameters_error', 'undeclared_change_message',
+           'MarkerSchedule', 'diagnostics_status']
 
 NODE_NAME = 'stability_node'
 
@@ -76,6 +83,14 @@ class ParamSpec:
 
 def _p(name, type_, default, description, *, read_only, range_=None, setting=None, strict_min=False,
        unit=''):
+    """A table entry; a model setting's range, strict minimum and unit come from its :data:`BOUNDS`."""
+    bound = BOUNDS.get(setting)
+    if bound is not None:
+        if type_ != (INTEGER if bound.integer else DOUBLE):
+            raise TypeError(f'parameter {name}: type {type_} but the bounds of setting {setting} are '
+                            f'{"integers" if bound.integer else "floats"}')
+        range_ = (bound.minimum, bound.maximum) if bound.ranged else None
+        strict_min, unit = bound.strict_min, bound.unit
     return ParamSpec(name, type_, default, description, read_only, range_, setting, strict_min, unit)
 
 
@@ -127,44 +142,41 @@ PARAMS: tuple[ParamSpec, ...] = (
     _p('sex', STRING, None, 'male or female: the de Leva segment tables used.', read_only=True,
        setting='sex'),
     _p('body_mass_kg', DOUBLE, None, 'Subject body mass (arm segment masses, %BW).', read_only=True,
-       range_=(1.0, 500.0), setting='body_mass_kg', unit='kg'),
+       setting='body_mass_kg'),
     _p('geometry_scale', DOUBLE, None, 'Factor on the joint geometry (attachments, head, glenoid).',
-       read_only=True, range_=(0.3, 3.0), setting='geometry_scale'),
-    _p('arm_length_m', DOUBLE, None, 'Shoulder to hand end.', read_only=True, range_=(0.2, 1.5),
-       setting='arm_length_m', unit='m'),
+       read_only=True, setting='geometry_scale'),
+    _p('arm_length_m', DOUBLE, None, 'Shoulder to hand end.', read_only=True, setting='arm_length_m'),
     _p('head_radius_m', DOUBLE, None, 'Radius of the humeral-head sphere the muscles wrap over.',
-       read_only=True, range_=(0.005, 0.06), setting='head_radius_m', unit='m'),
+       read_only=True, setting='head_radius_m'),
     _p('max_stress', DOUBLE, None, 'Maximum muscle stress k: upper bound F <= k PCSA.', read_only=True,
-       range_=(1e4, 1e7), setting='max_stress', unit='Pa'),
+       setting='max_stress'),
     _p('muscle_set', STRING, None, 'Named set of muscle lines of the anatomy (e.g. paper, extended).',
        read_only=True, setting='muscle_set'),
     _p('rhythm_model', STRING, None, 'Scapulohumeral rhythm: inman_2to1 (the paper\'s) or '
        'de_groot_brand_2001 (3-D).', read_only=True, setting='rhythm_model'),
     _p('rhythm_ratio', DOUBLE, None, 'Scapulohumeral rhythm: glenohumeral to scapular elevation '
-       'above the onset.', read_only=True, range_=(0.1, 100.0), setting='rhythm_ratio'),
+       'above the onset.', read_only=True, setting='rhythm_ratio'),
     _p('rhythm_onset_deg', DOUBLE, None, 'Humerothoracic elevation below which all elevation is '
-       'glenohumeral.', read_only=True, range_=(0.0, 180.0), setting='rhythm_onset_deg', unit='deg'),
+       'glenohumeral.', read_only=True, setting='rhythm_onset_deg'),
     _p('gravity_direction', DOUBLE_ARRAY, None, 'Direction of gravity in the thorax frame (X anterior, '
        'Y superior, Z lateral), normalised: upright [0, -1, 0], supine [-1, 0, 0], reclined in '
        'between.', read_only=True, setting='gravity_direction'),
-    _p('gravity_mps2', DOUBLE, None, 'Magnitude of gravity.', read_only=True, range_=(0.0, 100.0),
-       setting='gravity_mps2', unit='m/s^2'),
+    _p('gravity_mps2', DOUBLE, None, 'Magnitude of gravity.', read_only=True, setting='gravity_mps2'),
     _p('cutoff_hz', DOUBLE, None, 'Bandwidth of the causal rate estimator (delay: see docs/node.md).',
-       read_only=True, range_=(0.0, 1000.0), setting='cutoff_hz', strict_min=True, unit='Hz'),
+       read_only=True, setting='cutoff_hz'),
     _p('max_gap_s', DOUBLE, None, 'A stamp gap longer than this restarts the rate estimator.',
-       read_only=True, range_=(0.0, 60.0), setting='max_gap_s', strict_min=True, unit='s'),
+       read_only=True, setting='max_gap_s'),
     _p('session_gap_s', DOUBLE, None, 'A stamp gap longer than this is a pause between two sessions '
        '(counted in pauses), not lost samples; shorter gaps count the samples that never arrived.',
-       read_only=True, range_=(SESSION_GAP_MIN_S, 86400.0), setting='session_gap_s', unit='s'),
+       read_only=True, setting='session_gap_s'),
     _p('load_sharing_mode', STRING, None, 'Load-sharing method: paper (minimum sum of squared muscle '
        'stresses with bounds), constrained (also keeps the contact force inside the stability '
        'region) or penalty (penalises the force outside the region).', read_only=True,
        setting='load_sharing_mode'),
     _p('penalty_weight', DOUBLE, None, 'penalty mode: weight of the squared distance of the contact '
-       'force outside the stability region (in body weights).', read_only=True, range_=(0.0, 1e9),
-       setting='penalty_weight'),
+       'force outside the stability region (in body weights).', read_only=True, setting='penalty_weight'),
     _p('region_sides', INTEGER, None, 'Sides of the polygon approximating the stability region in '
-       'the constrained and penalty modes.', read_only=True, range_=(4, 256), setting='region_sides'),
+       'the constrained and penalty modes.', read_only=True, setting='region_sides'),
     _p('stability_demand', BOOL, None, 'Compute the stability demand (the extra effort of keeping the '
        'force inside the region; one more solve per sample).', read_only=True,
        setting='stability_demand'),
@@ -175,18 +187,17 @@ PARAMS: tuple[ParamSpec, ...] = (
        'is refused.', read_only=True),
     # -- changeable at run time (threshold_deg and hysteresis_deg unless locked) --------------
     _p('threshold_deg', DOUBLE, None, 'Anterior stability margin below which the state becomes '
-       'unstable.', read_only=False, range_=(-90.0, 90.0), setting='threshold_deg', unit='deg'),
+       'unstable.', read_only=False, setting='threshold_deg'),
     _p('hysteresis_deg', DOUBLE, None, 'Margin above the threshold needed to return to stable.',
-       read_only=False, range_=(0.0, 45.0), setting='hysteresis_deg', unit='deg'),
+       read_only=False, setting='hysteresis_deg'),
     _p('min_compression_bw', DOUBLE, None, 'Compression of the joint (contact force into the glenoid, in '
        'body weights) below which there is no valid estimate (state unknown), e.g. the arm hanging.',
-       read_only=True, range_=(0.0, 10.0), setting='min_compression_bw', unit='BW'),
+       read_only=True, setting='min_compression_bw'),
     _p('stability_measure', STRING, None, 'What the state judges: margin (the paper\'s anterior '
        'stability margin, against threshold_deg) or capacity (the anterior stability capacity used, '
        'against capacity_threshold).', read_only=True, setting='stability_measure'),
     _p('capacity_threshold', DOUBLE, None, 'capacity measure: capacity used above which the state is '
-       'unstable (1: the muscles cannot do it at all).', read_only=True, range_=(0.0, 5.0),
-       setting='capacity_threshold', strict_min=True),
+       'unstable (1: the muscles cannot do it at all).', read_only=True, setting='capacity_threshold'),
     _p('capacity_hysteresis', DOUBLE, None, 'capacity measure: how far below capacity_threshold the '
        'capacity used must fall to return to stable (0 to 1, below capacity_threshold).', read_only=True,
        setting='capacity_hysteresis'),
@@ -196,7 +207,7 @@ PARAMS: tuple[ParamSpec, ...] = (
     _p('force_length_curves', STRING, None, 'muscle_force_length: the force-length curves, millard_2012 (the '
        'reference model\'s own) or thelen_2003.', read_only=True, setting='force_length_curves'),
     _p('hand_load_kg', DOUBLE, None, 'Mass held in the hand until a hand_load message arrives.',
-       read_only=False, range_=(0.0, 200.0), setting='hand_load_kg', unit='kg'),
+       read_only=False, setting='hand_load_kg'),
     _p('load_timeout_s', DOUBLE, 0.5, 'A hand_load or interaction_wrench value older than this (at a '
        "sample's stamp) lapses to zero, counted in the diagnostics.", read_only=False,
        range_=(0.001, 3600.0), unit='s'),
@@ -284,6 +295,27 @@ def check_value(name: str, value):
     if spec.type == BOOL and not isinstance(value, bool):
         raise ConfigError(f'{name} must be true or false, got {quote(value)}')
     return value
+
+
+def undeclared(names, ignore=ROS_OWN_PARAMETERS) -> list:
+    """The names in ``names`` that are not parameters of the node (``ignore``: those rclpy declares)."""
+    return [n for n in names if n not in PARAMS_BY_NAME and n not in ignore]
+
+
+def _quoted(names) -> str:
+    return ', '.join(quote(str(n)) for n in names)
+
+
+def unknown_parameters_error(names) -> ConfigError:
+    """The error for values given at start (``-p``, a parameters file, ``bag process``) under unknown names."""
+    return ConfigError(f'unknown {NODE_NAME} parameter(s) {_quoted(names)}: not declared by the node; '
+                       f'declared: {", ".join(PARAMS_BY_NAME)}')
+
+
+def undeclared_change_message(names) -> str:
+    """The reason a run-time change naming undeclared parameters is refused (``ros2 param set``)."""
+    return (f'undeclared parameter(s) {_quoted(names)}: {NODE_NAME} accepts only the parameters it declares '
+            f'({NODE_NAME} --help)')
 
 
 def node_parameters_from_file(path, node_name: str = NODE_NAME) -> dict:
@@ -380,10 +412,9 @@ def check_parameters(values, *, ignore=ROS_OWN_PARAMETERS) -> dict:
     """
     if not isinstance(values, dict):
         raise ConfigError(f'parameters must be a mapping of parameter name to value, got {quote(values)}')
-    unknown = [n for n in values if n not in PARAMS_BY_NAME and n not in ignore]
+    unknown = undeclared(values, ignore)
     if unknown:
-        raise ConfigError(f'unknown stability_node parameter(s) {", ".join(quote(str(n)) for n in unknown)}: '
-                          f'not declared by the node; declared: {", ".join(PARAMS_BY_NAME)}')
+        raise unknown_parameters_error(unknown)
     out = {}
     for name, value in values.items():
         if name not in PARAMS_BY_NAME:
@@ -412,22 +443,33 @@ def check_parameters(values, *, ignore=ROS_OWN_PARAMETERS) -> dict:
     return out
 
 
-def model_from_parameters(values: dict):
-    """The model the node builds from these parameter values (ROS-free; e.g. for offline tools).
+def model_overrides(values: dict) -> dict:
+    """The model settings given in ``values`` (checked parameter values), in table order.
 
-    ``values``: parameter name -> value, for instance :func:`node_parameters_from_file`, checked
-    by :func:`check_parameters`. Model parameters present override the settings of
-    ``model_config`` (or of the ``preset``); absent ones keep the file's. Raises ConfigError
-    naming an unknown parameter or an invalid value.
+    Setting name -> value, arrays as tuples: what :func:`model_from_parameters` passes to
+    ``ShoulderModel.from_config`` over the settings of the model file.
     """
-    from .model import ShoulderModel  # noqa: PLC0415
-
-    values = check_parameters(values)
     overrides = {}
     for spec in PARAMS:
         if spec.setting is not None and spec.name in values:
             v = values[spec.name]
             overrides[spec.setting] = tuple(v) if isinstance(v, list) else v
+    return overrides
+
+
+def model_from_parameters(values: dict):
+    """The model the node builds from these parameter values (ROS-free; e.g. for offline tools).
+
+    ``values``: parameter name -> value, for instance :func:`node_parameters_from_file`, checked
+    by :func:`check_parameters`. Model parameters present override the settings of
+    ``model_config`` (or of the ``preset``), all at once (:func:`model_overrides`); absent ones
+    keep the file's. One ``ShoulderModel.from_config``. Raises ConfigError naming an unknown
+    parameter or an invalid value.
+    """
+    from .model import ShoulderModel  # noqa: PLC0415
+
+    values = check_parameters(values)
+    overrides = model_overrides(values)
     path = values.get('model_config') or None
     if path is None:
         return ShoulderModel.from_config(preset=values.get('preset', 'default'), **overrides)
@@ -455,3 +497,77 @@ def sensor_parameters(values: dict) -> dict:
             'wrench_sensor_frame': values['wrench_sensor_frame'],
             'wrench_sensor_translation': values['wrench_sensor_translation'],
             'wrench_sensor_rotation': values['wrench_sensor_rotation']}
+
+
+class MarkerSchedule:
+    """Which samples get a marker array: at most one per marker period, on a grid of sample stamps.
+
+    The node and ``bag process`` both use it, so a live run and the processing of its bag mark
+    the same samples. ``rate_hz`` 0: no markers. The first sample (or the first after
+    :meth:`reset`) is marked; then the first sample at or after each next point of the grid
+    (the previous marker's grid point plus the period), so the markers keep the rate on average
+    whatever the sample rate. After a gap longer than the period the grid restarts at the next
+    marked sample, and likewise when the stamps go back (a new timeline of the stream).
+    Call :meth:`due` before building a marker and :meth:`taken` once it is published.
+    """
+
+    def __init__(self, rate_hz: float):
+        self._slot = None  # grid point of the last marker [ns]
+        self.period_ns = None
+        self.set_rate(rate_hz)
+
+    def set_rate(self, rate_hz: float) -> None:
+        """A new rate (the grid goes on from the last marker with the new period)."""
+        rate_hz = float(rate_hz)
+        self.period_ns = int(round(1e9 / rate_hz)) if rate_hz > 0 else None
+
+    def reset(self) -> None:
+        self._slot = None
+
+    def due(self, stamp_ns: int) -> bool:
+        """Whether the sample stamped ``stamp_ns`` gets a marker."""
+        if self.period_ns is None:
+            return False
+        return self._slot is None or stamp_ns >= self._slot + self.period_ns or stamp_ns < self._slot
+
+    def taken(self, stamp_ns: int) -> None:
+        """The marker of the sample stamped ``stamp_ns`` was published."""
+        p = self.period_ns
+        slot = stamp_ns if self._slot is None or stamp_ns < self._slot else self._slot + p
+        self._slot = stamp_ns if slot + p <= stamp_ns else slot
+
+
+def diagnostics_status(stream, header_ns: int, *, name: str, now_ns: int, last_input_ns, stale_timeout_ns: int,
+                       published: int, markers_published: int, stability_on: bool = True, output_errors=None,
+                       queue_depth=None, aux_received=None, source=None) -> dict:
+    """The ``/diagnostics`` DiagnosticArray of ``stream`` as plain fields, as the node and ``bag process`` report it.
+
+    ``header_ns``: the header stamp. ``now_ns`` and ``last_input_ns`` (None: no sample yet) are
+    on the clock the input arrives on (the node's steady clock, a bag's log time): the input
+    age, STALE (no sample for longer than ``stale_timeout_ns``) and the input rate. ``published``,
+    ``markers_published``: samples and marker arrays published. The optional values are added
+    when given: ``output_errors``, ``queue_depth`` and ``aux_received`` (topic -> messages
+    received, hand_load and interaction_wrench) by the node, ``source`` by ``bag process``.
+    """
+    from . import outputs  # noqa: PLC0415
+
+    st = stream.stats
+    age_ns = None if last_input_ns is None else max(now_ns - last_input_ns, 0)
+    extra = {'published_samples': published}
+    if output_errors is not None:
+        extra['output_errors'] = output_errors
+    extra['markers_published'] = markers_published
+    if queue_depth is not None:
+        extra['queue_depth'] = queue_depth
+    extra['last_input_age_s'] = 'never' if age_ns is None else f'{age_ns * 1e-9:.3f}'
+    if aux_received is not None:
+        extra['hand_load_received'] = aux_received['hand_load']
+        extra['interaction_wrench_received'] = aux_received['interaction_wrench']
+    extra['hand_load_default_kg'] = f'{stream.default_hand_load_kg:g}'
+    extra['pauses'] = st.pauses
+    extra['expected_samples'] = st.expected
+    if source is not None:
+        extra['source'] = source
+    return outputs.diagnostic_array(st, header_ns, name=name, stale=age_ns is None or age_ns > stale_timeout_ns,
+                                    input_rate_hz=st.input_rate(now_ns * 1e-9), state=stream.state,
+                                    stability_on=stability_on, extra=extra)

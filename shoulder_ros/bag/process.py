@@ -376,7 +376,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
     from ..model.chunked import ChunkedStream
     from .columns import ChunkEncoder
     from .jointstate import decode_joint_state
-    from ..runtime import model_from_parameters, stream_from_parameters
+    from ..runtime import MarkerSchedule, diagnostics_status, model_from_parameters, stream_from_parameters
     from .. import outputs
     from ..codec import MessageBuildError, deserialize, serialize, typestore
 
@@ -456,31 +456,20 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                     writer.add_topic(t, typ, qos=[reliable_qos(10)])
                 sink = _CsvSink(csv_out.path, csv, model) if csv_out is not None else None
 
-                marker_period = int(round(1e9 / marker_rate_hz)) if marker_rate_hz > 0 else None
+                markers = MarkerSchedule(marker_rate_hz)  # on the sample stamps, as the node
                 diag_period = int(round(diag_period_s * 1e9))
                 stale_ns = int(round(stale_timeout_s * 1e9))
-                next_marker = None
                 next_diag = None
                 last_joint_log = None
                 last_diag_log = None
                 output_errors = 0
                 summary_markers = [0]
 
-                def diagnostics(now_ns):
-                    stale = last_joint_log is None or now_ns - last_joint_log > stale_ns
-                    extra = {  # as the node reports, plus where the samples came from
-                        "published_samples": joint.accepted,
-                        "markers_published": summary_markers[0],
-                        "last_input_age_s": ("never" if last_joint_log is None
-                                             else f"{max(now_ns - last_joint_log, 0) * 1e-9:.3f}"),
-                        "hand_load_default_kg": f"{model.settings.hand_load_kg:g}",
-                        "pauses": stream.stats.pauses,
-                        "expected_samples": stream.stats.expected,
-                        "source": f"bag process {inp.name}",
-                    }
-                    d = outputs.diagnostic_array(stream.stats, now_ns, name=opts.diagnostics_name, stale=stale,
-                                                 input_rate_hz=stream.stats.input_rate(now_ns * 1e-9),
-                                                 state=stream.state, extra=extra)
+                def diagnostics(now_ns):  # as the node reports, plus where the samples came from
+                    d = diagnostics_status(stream, now_ns, name=opts.diagnostics_name, now_ns=now_ns,
+                                           last_input_ns=last_joint_log, stale_timeout_ns=stale_ns,
+                                           published=joint.accepted, markers_published=summary_markers[0],
+                                           source=f"bag process {inp.name}")
                     writer.write(diag_topic, now_ns, serialize(outputs.DIAGNOSTICS_TYPE, d, store))
 
                 first_rejection = {}  # reason -> detail of its first sample
@@ -489,7 +478,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
 
                 def emit(res, log_ns):
                     """A sample's result (or rejection) into the bag, the markers, the counts and the table."""
-                    nonlocal next_marker, output_errors
+                    nonlocal output_errors
                     if isinstance(res, Rejection):
                         joint.rejected[res.reason] += 1
                         first_rejection.setdefault(res.reason, res.detail)
@@ -498,7 +487,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                         msgs = [(abs_topic[rel], serialize(typ, fields, store))
                                 for rel, typ, fields in outputs.sample_messages(res, frame_id, mode, model)]
                         marker = None
-                        if marker_period is not None and (next_marker is None or res.stamp_ns >= next_marker):
+                        if markers.due(res.stamp_ns):
                             marker = serialize(outputs.MARKERS_TYPE, outputs.marker_array(res, model.anatomy,
                                                                                           frame_id), store)
                     except MessageBuildError:
@@ -507,13 +496,10 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                         return
                     for topic, data in msgs:
                         writer.write(topic, log_ns, data)
-                    if marker is not None:  # on a grid of the marker period in sample stamps
+                    if marker is not None:
                         writer.write(markers_topic, log_ns, marker)
                         summary_markers[0] += 1
-                        next_marker = res.stamp_ns + marker_period if next_marker is None else \
-                            next_marker + marker_period
-                        if next_marker <= res.stamp_ns:  # after a gap: restart the grid here
-                            next_marker = res.stamp_ns + marker_period
+                        markers.taken(res.stamp_ns)
                     joint.accepted += 1
                     if sink is not None:
                         sink.add(res, log_ns)
@@ -525,7 +511,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                 encoder = None  # the chunk's messages as CDR bytes at once, laid out from the first chunk
 
                 def flush():
-                    nonlocal encoder, next_marker
+                    nonlocal encoder
                     chunk = chunker.solve()
                     if chunk is None:  # replayed through the stream sample by sample
                         replayed = iter(chunker.replayed)
@@ -561,7 +547,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                             continue
                         stamp = int(chunk.stamp_ns[k])
                         marker = None
-                        if marker_period is not None and (next_marker is None or stamp >= next_marker):
+                        if markers.due(stamp):
                             try:
                                 marker = serialize(outputs.MARKERS_TYPE, outputs.marker_array(
                                     chunk.output(k), model.anatomy, frame_id), store)
@@ -573,9 +559,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                         if marker is not None:
                             writer.write(markers_topic, log_ns, marker)
                             summary_markers[0] += 1
-                            next_marker = stamp + marker_period if next_marker is None else next_marker + marker_period
-                            if next_marker <= stamp:
-                                next_marker = stamp + marker_period
+                            markers.taken(stamp)
                         joint.accepted += 1
                         logs.append((k, log_ns))
                     if sink is not None and len(logs) == len(chunk):

@@ -74,7 +74,7 @@ import numpy as np
 from .validation import ConfigError, as_bool, as_choice, as_float, as_vector, quote, read_yaml
 
 __all__ = ["Settings", "load_model_file", "DEFAULT_MODEL_FILE", "config_dir", "LOAD_SHARING_MODES", "PRESETS",
-           "preset_file", "RHYTHM_MODELS", "STABILITY_MEASURES"]
+           "preset_file", "RHYTHM_MODELS", "STABILITY_MEASURES", "Bound", "BOUNDS"]
 
 LOAD_SHARING_MODES = ("paper", "constrained", "penalty")
 RHYTHM_MODELS = ("inman_2to1", "de_groot_brand_2001")
@@ -86,6 +86,48 @@ PRESETS = {"default": "model.yaml", "paper": "model_paper.yaml"}
 MODEL_SCHEMA = "shoulder_ros.model/1"
 #: shortest session gap [s]: a pause must be longer than any dropout counted as loss
 SESSION_GAP_MIN_S = 0.5
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The range of a numeric setting: [minimum, maximum], or (minimum, maximum] with ``strict_min``.
+
+    ``integer``: a whole number (otherwise a float); ``unit``: its unit, as the parameters show it.
+    ``ranged``: False when the value has a further bound that depends on another setting, so the
+    fixed range alone does not say what is accepted (not shown as a parameter range).
+    """
+
+    minimum: float
+    maximum: float
+    strict_min: bool = False
+    integer: bool = False
+    unit: str = ""
+    ranged: bool = True
+
+
+#: flat name -> bounds of every numeric setting: the one declaration, checked by
+#: :meth:`Settings.validated` and shown as the ranges of the node's parameters (shoulder_ros.runtime)
+BOUNDS = {
+    "body_mass_kg": Bound(1.0, 500.0, unit="kg"),
+    "arm_length_m": Bound(0.2, 1.5, unit="m"),
+    "max_stress": Bound(1e4, 1e7, unit="Pa"),
+    "geometry_scale": Bound(0.3, 3.0),
+    "head_radius_m": Bound(0.005, 0.06, unit="m"),
+    "rhythm_ratio": Bound(0.1, 100.0),
+    "rhythm_onset_deg": Bound(0.0, 180.0, unit="deg"),
+    "gravity_mps2": Bound(0.0, 100.0, unit="m/s^2"),
+    "hand_load_kg": Bound(0.0, 200.0, unit="kg"),
+    "threshold_deg": Bound(-90.0, 90.0, unit="deg"),
+    "min_compression_bw": Bound(0.0, 10.0, unit="BW"),
+    "hysteresis_deg": Bound(0.0, 45.0, unit="deg"),
+    "capacity_threshold": Bound(0.0, 5.0, strict_min=True),
+    "capacity_hysteresis": Bound(0.0, 1.0, ranged=False),  # and below capacity_threshold
+    "cutoff_hz": Bound(0.0, 1000.0, strict_min=True, unit="Hz"),
+    "max_gap_s": Bound(0.0, 60.0, strict_min=True, unit="s"),
+    "session_gap_s": Bound(SESSION_GAP_MIN_S, 86400.0, unit="s"),
+    "penalty_weight": Bound(0.0, 1e9),
+    "region_sides": Bound(4, 256, integer=True),
+}
 
 
 def config_dir() -> Path:
@@ -164,36 +206,39 @@ class Settings:
         return self.gravity_mps2 * d / np.linalg.norm(d)
 
     def validated(self, source: str = "settings") -> "Settings":
-        """A copy with every value checked and normalised; raises ConfigError naming the field."""
+        """A copy with every value checked and normalised; raises ConfigError naming the field.
+
+        Numeric values are checked against :data:`BOUNDS`.
+        """
         s = source
+
+        def num(name):
+            b = BOUNDS[name]
+            return as_float(getattr(self, name), name, source=s, minimum=b.minimum, maximum=b.maximum,
+                            strict_min=b.strict_min)
+
+        opt = lambda name: None if getattr(self, name) is None else num(name)  # noqa: E731
         out = {}
         out["side"] = as_choice(self.side, "side", ("right", "left"), source=s)
-        opt = lambda v, name, **kw: None if v is None else as_float(v, name, source=s, **kw)  # noqa: E731
-        out["body_mass_kg"] = opt(self.body_mass_kg, "body_mass_kg", minimum=1.0, maximum=500.0)
+        out["body_mass_kg"] = opt("body_mass_kg")
         out["sex"] = None if self.sex is None else as_choice(self.sex, "sex", ("male", "female"), source=s)
-        out["arm_length_m"] = opt(self.arm_length_m, "arm_length_m", minimum=0.2, maximum=1.5)
-        out["max_stress"] = opt(self.max_stress, "max_stress", minimum=1e4, maximum=1e7)
-        out["geometry_scale"] = opt(self.geometry_scale, "geometry_scale", minimum=0.3, maximum=3.0)
-        out["head_radius_m"] = opt(self.head_radius_m, "head_radius_m", minimum=0.005, maximum=0.06)
+        out["arm_length_m"] = opt("arm_length_m")
+        out["max_stress"] = opt("max_stress")
+        out["geometry_scale"] = opt("geometry_scale")
+        out["head_radius_m"] = opt("head_radius_m")
         if self.muscle_set is not None and (not isinstance(self.muscle_set, str) or not self.muscle_set
                                             or len(self.muscle_set) > 64):
             raise ConfigError(f"muscle_set (in {s}) must be a muscle-set name, got {str(self.muscle_set)[:80]!r}")
         out["rhythm_model"] = as_choice(self.rhythm_model, "rhythm_model", RHYTHM_MODELS, source=s)
-        out["rhythm_ratio"] = as_float(self.rhythm_ratio, "rhythm_ratio", source=s, minimum=0.1, maximum=100.0)
-        out["rhythm_onset_deg"] = as_float(self.rhythm_onset_deg, "rhythm_onset_deg", source=s, minimum=0.0, maximum=180.0)
+        out["rhythm_ratio"] = num("rhythm_ratio")
+        out["rhythm_onset_deg"] = num("rhythm_onset_deg")
         g = as_vector(self.gravity_direction, "gravity_direction", source=s, nonzero=True)
         out["gravity_direction"] = tuple((g / np.linalg.norm(g)).tolist())
-        out["gravity_mps2"] = as_float(self.gravity_mps2, "gravity_mps2", source=s, minimum=0.0, maximum=100.0)
-        out["hand_load_kg"] = as_float(self.hand_load_kg, "hand_load_kg", source=s, minimum=0.0, maximum=200.0)
-        out["threshold_deg"] = as_float(self.threshold_deg, "threshold_deg", source=s, minimum=-90.0, maximum=90.0)
-        out["min_compression_bw"] = as_float(self.min_compression_bw, "min_compression_bw", source=s, minimum=0.0,
-                                             maximum=10.0)
-        out["hysteresis_deg"] = as_float(self.hysteresis_deg, "hysteresis_deg", source=s, minimum=0.0, maximum=45.0)
+        for name in ("gravity_mps2", "hand_load_kg", "threshold_deg", "min_compression_bw", "hysteresis_deg"):
+            out[name] = num(name)
         out["stability_measure"] = as_choice(self.stability_measure, "stability_measure", STABILITY_MEASURES, source=s)
-        out["capacity_threshold"] = as_float(self.capacity_threshold, "capacity_threshold", source=s, minimum=0.0,
-                                             maximum=5.0, strict_min=True)
-        out["capacity_hysteresis"] = as_float(self.capacity_hysteresis, "capacity_hysteresis", source=s, minimum=0.0,
-                                              maximum=1.0)
+        out["capacity_threshold"] = num("capacity_threshold")
+        out["capacity_hysteresis"] = num("capacity_hysteresis")
         if out["capacity_hysteresis"] >= out["capacity_threshold"]:
             raise ConfigError(f"capacity_hysteresis (in {s}) must be smaller than capacity_threshold "
                               f"({out['capacity_threshold']:g}), got {out['capacity_hysteresis']:g}")
@@ -203,15 +248,15 @@ class Settings:
                               f"stability_measure capacity, got {out['stability_measure']!r}")
         out["force_length_curves"] = as_choice(self.force_length_curves, "force_length_curves", FORCE_LENGTH_CURVES,
                                                source=s)
-        out["cutoff_hz"] = as_float(self.cutoff_hz, "cutoff_hz", source=s, minimum=0.0, maximum=1000.0, strict_min=True)
-        out["max_gap_s"] = as_float(self.max_gap_s, "max_gap_s", source=s, minimum=0.0, maximum=60.0, strict_min=True)
-        out["session_gap_s"] = as_float(self.session_gap_s, "session_gap_s", source=s, minimum=SESSION_GAP_MIN_S,
-                                        maximum=86400.0)
+        for name in ("cutoff_hz", "max_gap_s", "session_gap_s"):
+            out[name] = num(name)
         out["load_sharing_mode"] = as_choice(self.load_sharing_mode, "load_sharing_mode", LOAD_SHARING_MODES, source=s)
-        out["penalty_weight"] = as_float(self.penalty_weight, "penalty_weight", source=s, minimum=0.0, maximum=1e9)
-        sides = self.region_sides
-        if isinstance(sides, bool) or not isinstance(sides, (int, np.integer)) or not 4 <= int(sides) <= 256:
-            raise ConfigError(f"region_sides (in {s}) must be an integer from 4 to 256, got {quote(sides)}")
+        out["penalty_weight"] = num("penalty_weight")
+        sides, b = self.region_sides, BOUNDS["region_sides"]
+        if isinstance(sides, bool) or not isinstance(sides, (int, np.integer)) or not (
+                b.minimum <= int(sides) <= b.maximum):
+            raise ConfigError(f"region_sides (in {s}) must be an integer from {b.minimum} to {b.maximum}, "
+                              f"got {quote(sides)}")
         out["region_sides"] = int(sides)
         out["stability_demand"] = as_bool(self.stability_demand, "stability_demand", source=s)
         return dataclasses.replace(self, **out)

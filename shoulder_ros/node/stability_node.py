@@ -43,7 +43,8 @@ from .messages import cdr_serializer, message_class, to_message
 from .startup import run_node
 from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, LOCK_PARAM, NODE_NAME, PARAMS, PARAMS_BY_NAME, STRING_ARRAY,
                      ParamSpec, check_parameters, check_value, is_read_only)
-from ..runtime import sensor_parameters
+from ..runtime import (MarkerSchedule, diagnostics_status, model_from_parameters, model_overrides,
+                       stream_from_parameters, undeclared, undeclared_change_message)
 
 __all__ = ['StabilityNode', 'main', 'INPUT_QOS', 'OUTPUT_QOS']
 
@@ -113,8 +114,7 @@ class UndeclaredParameters(ParameterNotDeclaredException):
 
     def __init__(self, names):
         self.names = list(names)
-        Exception.__init__(self, f'undeclared parameter(s) {", ".join(quote(str(n)) for n in self.names)}: '
-                                 f'{NODE_NAME} accepts only the parameters it declares (stability_node --help)')
+        Exception.__init__(self, undeclared_change_message(self.names))
 
 
 def _plain(value):
@@ -140,13 +140,13 @@ class StabilityNode(Node):
         self._frame_id = self._declared['frame_id']
         self._mode = self._model.settings.load_sharing_mode
         self._runtime_settings = self._model.settings  # plus the run-time changes
-        self._marker_period_ns = self._period_ns(self._declared['marker_rate_hz'])
+        #: which samples get markers: a grid on the sample stamps, as in bag process
+        self._markers = MarkerSchedule(self._declared['marker_rate_hz'])
         self._stale_timeout_ns = int(round(self._declared['stale_timeout_s'] * 1e9))
         self._published = 0
         self._markers_published = 0
         self._aux_received = {'hand_load': 0, 'interaction_wrench': 0}
         self._output_errors = 0
-        self._last_marker_ns = None
         self._last_input_ns = None
         self._warned = set()
         self._lapsed = {'hand_load': False, 'interaction_wrench': False}
@@ -220,13 +220,16 @@ class StabilityNode(Node):
     def _build_model(self):
         """Declare every parameter and build the model and the stream from them.
 
-        Node parameters first (validated here), then ``model_config``, then the model settings
-        in table order, each declared with the effective value of the model built so far (so
-        ``ros2 param get`` shows what is used), then ``wrench_point`` (default: the hand).
+        The values given at start are checked first (:func:`check_parameters`, as ``bag
+        process`` checks its own), then the model is built once from the model file and the
+        model parameters given (:func:`model_from_parameters`). Node parameters are declared
+        first (validated here), then ``model_config`` and ``preset``, then the model settings
+        in table order, each with the effective value of that model as default (so ``ros2 param
+        get`` shows what is used), then ``wrench_point`` (default: the hand).
         """
         # the values given at start (-p, --params-file): the validation bag process applies too
-        given = {name: p.value for name, p in getattr(self, '_parameter_overrides', {}).items()}
-        check_parameters(given, ignore=self._ros_own)
+        given = check_parameters({name: p.value for name, p in getattr(self, '_parameter_overrides', {}).items()},
+                                 ignore=self._ros_own)
         for spec in PARAMS:
             if spec.setting is None and spec.default is not None and spec.name not in ('model_config', 'preset'):
                 self._declared[spec.name] = check_value(spec.name, self._declare(spec, spec.default))
@@ -234,24 +237,15 @@ class StabilityNode(Node):
         preset = check_value('preset', self._declare(PARAMS_BY_NAME['preset'], 'default'))
         if path is not None and preset != 'default':
             raise ConfigError(f'give either model_config ({quote(path)}) or preset ({quote(preset)}), not both')
-        model = ShoulderModel.from_config(path) if path is not None else ShoulderModel.from_config(preset=preset)
-        overrides = {}
+        model = model_from_parameters(given)
         for spec in PARAMS:
-            if spec.setting is None:
-                continue
-            default = _plain(getattr(model.settings, spec.setting))
-            value = self._declare(spec, default)
-            if value != default:
-                overrides[spec.setting] = tuple(value) if isinstance(value, list) else value
-                model = (ShoulderModel.from_config(path, **overrides) if path is not None
-                         else ShoulderModel.from_config(preset=preset, **overrides))
+            if spec.setting is not None:
+                self._declare(spec, _plain(getattr(model.settings, spec.setting)))
         self._model = model
         wrench_point = check_value('wrench_point', self._declare(
             PARAMS_BY_NAME['wrench_point'], [float(x) for x in model.default_external_point]))
-        self._stream = StabilityStream(model, self._declared['joint_names'],
-                                       aux_timeout_s=self._declared['load_timeout_s'],
-                                       wrench_frame=self._declared['wrench_frame_id'], wrench_point=wrench_point,
-                                       **sensor_parameters(self._declared))
+        self._stream = stream_from_parameters({**given, 'wrench_point': wrench_point}, model)
+        overrides = model_overrides(given)
         if overrides:
             self.get_logger().info('model settings from parameters: '
                                    + ', '.join(f'{k}={quote(v)}' for k, v in overrides.items()))
@@ -269,12 +263,8 @@ class StabilityNode(Node):
     def stream(self) -> StabilityStream:
         return self._stream
 
-    @staticmethod
-    def _period_ns(rate_hz: float):
-        return None if rate_hz <= 0.0 else int(round(1e9 / rate_hz))
-
     def _undeclared(self, names) -> list:
-        return [n for n in names if n not in PARAMS_BY_NAME and n not in self._ros_own]
+        return undeclared(names, self._ros_own)
 
     def _refuse_undeclared(self, params):
         """Pre-set callback: a change naming an undeclared parameter is refused, naming it.
@@ -326,7 +316,7 @@ class StabilityNode(Node):
             elif p.name == 'wrench_point':
                 self._stream.set_wrench_point(check_value('wrench_point', value))
             elif p.name == 'marker_rate_hz':
-                self._marker_period_ns = self._period_ns(value)
+                self._markers.set_rate(value)
             elif p.name == 'stale_timeout_s':
                 self._stale_timeout_ns = int(round(value * 1e9))
         if settings:
@@ -396,7 +386,7 @@ class StabilityNode(Node):
     def _process_sample(self, msg, info=None) -> None:
         now = self._now_ns()
         queued_ns = _queued_ns(info)
-        mono = time.monotonic_ns()  # staleness, input rate and marker rate: wall clock
+        mono = time.monotonic_ns()  # staleness and input rate: wall clock
         self._last_input_ns = mono
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         st = self._stream.stats
@@ -426,9 +416,8 @@ class StabilityNode(Node):
         for pub, message in messages:
             pub.publish(message)
         self._published += 1
-        # markers (rate limited) after the per-sample topics, so that they never delay them
-        if self._marker_period_ns is not None and (
-                self._last_marker_ns is None or mono - self._last_marker_ns >= self._marker_period_ns):
+        # markers (rate limited on the sample stamps) after the per-sample topics, so that they never delay them
+        if self._markers.due(out.stamp_ns):
             try:
                 marker = encoders[outputs.MARKERS_TYPE](
                     outputs.marker_array(out, self._model.anatomy, self._frame_id))
@@ -437,7 +426,7 @@ class StabilityNode(Node):
                 self.get_logger().error(f'cannot build the markers ({type(err).__name__}: {err}); not published '
                                         '(counted in output_errors)', throttle_duration_sec=1.0)
                 return
-            self._last_marker_ns = mono
+            self._markers.taken(out.stamp_ns)
             self._markers_pub.publish(marker)
             self._markers_published += 1
 
@@ -491,7 +480,7 @@ class StabilityNode(Node):
         self._markers_published = 0
         self._aux_received = {k: 0 for k in self._aux_received}
         self._output_errors = 0
-        self._last_marker_ns = None
+        self._markers.reset()
         self._lapsed = {k: False for k in self._lapsed}
         response.success = True
         response.message = ('cleared the rate estimator, the instability hysteresis, the hand load and '
@@ -501,27 +490,13 @@ class StabilityNode(Node):
 
     # -- diagnostics ------------------------------------------------------------------------
     def diagnostics_fields(self) -> dict:
-        """The DiagnosticArray of this moment as plain fields (see outputs.diagnostic_array)."""
-        mono = time.monotonic_ns()
-        stale = self._last_input_ns is None or mono - self._last_input_ns > self._stale_timeout_ns
-        st = self._stream.stats
-        extra = {
-            'published_samples': self._published,
-            'output_errors': self._output_errors,
-            'markers_published': self._markers_published,
-            'queue_depth': self._declared['queue_depth'],
-            'last_input_age_s': ('never' if self._last_input_ns is None
-                                 else f'{(mono - self._last_input_ns) * 1e-9:.3f}'),
-            'hand_load_received': self._aux_received['hand_load'],
-            'interaction_wrench_received': self._aux_received['interaction_wrench'],
-            'hand_load_default_kg': f'{self._stream.default_hand_load_kg:g}',
-            'pauses': st.pauses,
-            'expected_samples': st.expected,
-        }
-        return outputs.diagnostic_array(
-            st, self._now_ns(), name=f'{self.get_fully_qualified_name()}: glenohumeral stability', stale=stale,
-            input_rate_hz=st.input_rate(mono * 1e-9), state=self._stream.state,
-            stability_on=self.stability_error is None, extra=extra)
+        """The DiagnosticArray of this moment as plain fields (see runtime.diagnostics_status)."""
+        return diagnostics_status(
+            self._stream, self._now_ns(), name=f'{self.get_fully_qualified_name()}: glenohumeral stability',
+            now_ns=time.monotonic_ns(), last_input_ns=self._last_input_ns, stale_timeout_ns=self._stale_timeout_ns,
+            published=self._published, markers_published=self._markers_published,
+            stability_on=self.stability_error is None, output_errors=self._output_errors,
+            queue_depth=self._declared['queue_depth'], aux_received=self._aux_received)
 
     def _publish_diagnostics(self) -> None:
         self._diag_pub.publish(to_message(outputs.DIAGNOSTICS_TYPE, self.diagnostics_fields()))
