@@ -213,8 +213,8 @@ PARAMS: tuple[ParamSpec, ...] = (
        range_=(0.001, 3600.0), unit='s'),
     _p('wrench_point', DOUBLE_ARRAY, None, 'Point of application of the interaction force, humerus '
        'frame; default: the centre of mass of the hand.', read_only=False, unit='m'),
-    _p('marker_rate_hz', DOUBLE, 30.0, 'Maximum rate of glenohumeral/markers; 0 switches the markers '
-       'off.', read_only=False, range_=(0.0, 1000.0), unit='Hz'),
+    _p('marker_rate_hz', DOUBLE, 30.0, 'Maximum rate of glenohumeral/markers, in sample-stamp time (as '
+       'bag process); 0 switches the markers off.', read_only=False, range_=(0.0, 1000.0), unit='Hz'),
     _p('stale_timeout_s', DOUBLE, 1.0, 'Diagnostics report STALE when no joint_states sample arrived '
        'for this long.', read_only=False, range_=(0.01, 3600.0), unit='s'),
 )
@@ -506,9 +506,10 @@ class MarkerSchedule:
     the same samples. ``rate_hz`` 0: no markers. The first sample (or the first after
     :meth:`reset`) is marked; then the first sample at or after each next point of the grid
     (the previous marker's grid point plus the period), so the markers keep the rate on average
-    whatever the sample rate. After a gap longer than the period the grid restarts at the next
-    marked sample, and likewise when the stamps go back (a new timeline of the stream).
-    Call :meth:`due` before building a marker and :meth:`taken` once it is published.
+    whatever the sample rate. A marked sample a whole period or more past the grid point it was
+    due at (after a gap) restarts the grid at its stamp, and so does a sample stamped before the
+    last marker's grid point (the stamps went back: a new timeline of the stream). Call
+    :meth:`due` before building a marker and :meth:`taken` once it is published.
     """
 
     def __init__(self, rate_hz: float):

@@ -42,9 +42,9 @@ from .. import outputs
 from .messages import cdr_serializer, message_class, to_message
 from .startup import run_node
 from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, LOCK_PARAM, NODE_NAME, PARAMS, PARAMS_BY_NAME, STRING_ARRAY,
-                     ParamSpec, check_parameters, check_value, is_read_only)
-from ..runtime import (MarkerSchedule, diagnostics_status, model_from_parameters, model_overrides,
-                       stream_from_parameters, undeclared, undeclared_change_message)
+                     MarkerSchedule, ParamSpec, check_parameters, check_value, diagnostics_status, is_read_only,
+                     model_from_parameters, model_overrides, stream_from_parameters, undeclared,
+                     undeclared_change_message)
 
 __all__ = ['StabilityNode', 'main', 'INPUT_QOS', 'OUTPUT_QOS']
 
