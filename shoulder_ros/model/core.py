@@ -837,10 +837,8 @@ class ShoulderModel:
             if self._with_capacity:
                 fib = None if self._fibres is None else \
                     self._fibres.factors(length, np.moveaxis(np.asarray(R_sh, dtype=float)[..., 0], -1, 0))
-                for k in range(n_s):
-                    capacity[k, 0], cap_feas[k, 0], extra = self._capacity(st, A[k], Dn[k], C[k], f0g[k],
-                                                                           None if fib is None else (fib[0][k], fib[1][k]))
-                    qps[k] += extra
+                capacity[:, 0], cap_feas[:, 0], extra = self._capacity_many(st, A, Dn, C, f0g, fib)
+                qps += extra
             forces = act * fmax
             fsum = lambda comps, sl: tuple((forces[:, sl] * x[:, sl]).sum(axis=1, keepdims=True) for x in comps)  # noqa: E731
             dirs_g = np.stack(dg, -1)
@@ -1136,6 +1134,40 @@ class ShoulderModel:
         self._cap_bu = np.r_[np.full(n, 1e30), CAPACITY_MAX, np.zeros(3), np.zeros(n), 1e30, 1e30]
         self._cap_bl = np.r_[np.zeros(n), 0.0, np.zeros(3), np.full(n, -1e30), 0.0, 0.0]
         self._cap_sense = np.r_[np.zeros(nv), np.full(3, 5), np.zeros(n + 2)].astype(np.int32)
+
+    def _capacity_many(self, st, A, D, C, f0g, fibres=None):
+        """:meth:`_capacity` for N samples at once: A, C (N, 3, n), D, f0g (N, 3), fibres (N, n) each.
+
+        The same problem sample by sample, its rows and bounds built for all samples with array
+        operations; only the DAQP solves run one after the other. Returns (fraction (N,),
+        feasible (N,), solves (N,)).
+        """
+        N, _, n = A.shape
+        if fibres is not None:
+            fa, fp = fibres
+            D = D - np.einsum("nij,nj->ni", A, fp)
+            f0g = f0g + np.einsum("nij,nj->ni", C, fp)
+            A, C = A * fa[:, None, :], C * fa[:, None, :]
+        bw, t = self._body_weight, self._cap_tan
+        Ac = np.empty((N,) + self._cap_A.shape)
+        Ac[:] = self._cap_A
+        Ac[:, :3, :n] = A
+        Ac[:, 3 + n, :n] = (-t * C[:, 2] - C[:, 0]) / bw
+        Ac[:, 4 + n, :n] = -C[:, 2] / bw
+        bu = np.empty((N,) + self._cap_bu.shape)
+        bl = np.empty((N,) + self._cap_bl.shape)
+        bu[:], bl[:] = self._cap_bu, self._cap_bl
+        bu[:, n + 1:n + 4] = D
+        bl[:, n + 1:n + 4] = D
+        bl[:, 2 * n + 4] = (f0g[:, 0] + t * f0g[:, 2]) / bw
+        bl[:, 2 * n + 5] = (f0g[:, 2] + self._min_compression) / bw
+        frac = np.full(N, CAPACITY_MAX)
+        solve, H, f, sense = st.region._daqp.solve, self._cap_H, self._cap_f, self._cap_sense
+        for k in range(N):
+            x, _, flag, _ = solve(H, f, Ac[k], bu[k], bl[k], sense)
+            if flag == 1 and math.isfinite(x[n]):
+                frac[k] = min(max(float(x[n]), 0.0), CAPACITY_MAX)
+        return frac, frac <= 1.0, np.ones(N, dtype=np.int64)
 
     def _capacity(self, st, A, D, C, f0g, fibres=None):
         """Anterior stability capacity used: (fraction, feasible, solves).
