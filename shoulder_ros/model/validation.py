@@ -175,9 +175,11 @@ def load_yaml_text(text: str, label: str, error=None):
     error = error or ConfigError
     if len(text) > YAML_MAX_BYTES:
         raise error(f"{label} is longer than {YAML_MAX_BYTES // (1024 * 1024)} MiB")
+    # libyaml's parser when PyYAML has it (its wheels do): the same documents, several times faster
+    safe = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     try:
-        _check_yaml_events(yaml.SafeLoader(text), label, error)
-        loader = yaml.SafeLoader(text)
+        _check_yaml_events(safe(text), label, error)
+        loader = safe(text)
         try:
             node = loader.get_single_node()
             if node is None:
