@@ -14,9 +14,11 @@ stage of the chunked path. Same figures as ``shoulder-stability bench --part bag
 from __future__ import annotations
 
 import argparse
+import gc
 import shutil
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -53,25 +55,31 @@ def bench_bag(n: int = 100000, rate_hz: float = 1000.0, *, workdir=None, csv: bo
         t0 = time.perf_counter()
         write_motion_bag(work / "input.mcap", t, q, overwrite=True)
         out["write_s"] = time.perf_counter() - t0
+        m = min(n, batch_reference)
+        t, q = t[:m] - t[0], q[:m].copy()  # the motion itself is not kept while the bag is processed
+        gc.collect()
         for name in paths:
             if name not in ("per_sample", "batch"):
                 raise ValueError(f"paths must name per_sample or batch, got {name!r}")
             opts = ProcessOptions(parameters=params, overwrite=True, batch=name == "batch", chunk_samples=chunk)
+            out_bag = work / f"output_{name}"
             t0 = time.perf_counter()
-            summary = process_bag(work / "input.mcap", work / f"output_{name}", opts,
-                                  csv=(work / f"output_{name}.csv") if csv else None)
+            with _ResidentPeak() as rss:
+                summary = process_bag(work / "input.mcap", out_bag, opts,
+                                      csv=(work / f"output_{name}.csv") if csv else None)
             el = time.perf_counter() - t0
             out["runs"][name] = {"seconds": el, "samples_per_s": summary.processed / el,
                                  "processed": summary.processed, "rejected": summary.rejected,
-                                 "messages_written": sum(summary.written.values())}
-            shutil.rmtree(work / f"output_{name}", ignore_errors=True)
+                                 "messages_written": sum(summary.written.values()),
+                                 "output_mb": sum(f.stat().st_size for f in out_bag.rglob("*") if f.is_file()) / 2**20,
+                                 "rss_start_mb": rss.start_mb, "rss_peak_mb": rss.peak_mb}
+            shutil.rmtree(out_bag, ignore_errors=True)
         if batch_reference:
             from shoulder_ros.runtime import model_from_parameters  # noqa: PLC0415
 
-            m = min(n, batch_reference)
             model = model_from_parameters(ProcessOptions(parameters=params).validated().parameters)
             t0 = time.perf_counter()
-            model.solve_batch(t[:m] - t[0], q[:m])
+            model.solve_batch(t, q)
             el = time.perf_counter() - t0
             out["solve_batch"] = {"samples": m, "seconds": el, "samples_per_s": m / el}
         del t, q
@@ -189,6 +197,41 @@ def _bag_stages(bag, n: int, params: dict, chunk: int) -> dict:
     return us
 
 
+class _ResidentPeak:
+    """The largest resident memory of this process [MB] while the block runs, sampled every 0.2 s
+    from /proc/self/statm (the process's own high-water mark also holds what came before)."""
+
+    def __init__(self, period_s: float = 0.2):
+        self.period_s, self.start_mb, self.peak_mb = period_s, float("nan"), float("nan")
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    @staticmethod
+    def now_mb() -> float:
+        import os  # noqa: PLC0415
+
+        try:
+            with open("/proc/self/statm") as f:
+                return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+        except OSError:  # not Linux: no figure
+            return float("nan")
+
+    def _run(self):
+        while not self._stop.wait(self.period_s):
+            self.peak_mb = max(self.peak_mb, self.now_mb())
+
+    def __enter__(self):
+        self.start_mb = self.peak_mb = self.now_mb()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+        self.peak_mb = max(self.peak_mb, self.now_mb())
+        return False
+
+
 def report_lines(results: dict) -> list[str]:
     """The report lines of this part's figures in ``results`` (none when it has none)."""
     out = []
@@ -197,7 +240,9 @@ def report_lines(results: dict) -> list[str]:
         for name, r in g.get("runs", {}).items():
             out.append(f"[bag] bag process ({name.replace('_', '-')}) of {g['samples']} samples: {r['seconds']:.2f} s, "
                        f"{r['samples_per_s']:.0f} samples/s ({r['processed']} processed, {r['rejected']} rejected, "
-                       f"{r['messages_written']} messages written)")
+                       f"{r['messages_written']} messages written, {r.get('output_mb', float('nan')):.0f} MB; "
+                       f"resident memory {r.get('rss_start_mb', float('nan')):.0f} MB at the start, "
+                       f"peak {r.get('rss_peak_mb', float('nan')):.0f} MB)")
         if "solve_batch" in g:
             out.append(f"[bag] solve_batch of {g['solve_batch']['samples']} of the same samples: "
                        f"{g['solve_batch']['samples_per_s']:.0f} samples/s"
