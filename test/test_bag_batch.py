@@ -394,17 +394,22 @@ def test_memory_is_bounded_by_the_chunk_not_the_bag(tmp_path):
     from shoulder_ros.bag.motion import write_motion_bag
     from shoulder_ros.motions import varied_motion
 
-    def run(n):
+    def start(n):
         work = tmp_path / str(n)
         work.mkdir()
         write_motion_bag(work / "tiny.mcap", *varied_motion(600, 1000.0, seed=3))
         write_motion_bag(work / "in.mcap", *varied_motion(n, 1000.0, seed=3))
-        p = subprocess.run([sys.executable, "-c", _RSS_CHILD, str(work)], capture_output=True, text=True,
-                           env=child_env(), timeout=1200)
-        assert p.returncode == 0, p.stderr[-3000:]
-        return json.loads(p.stdout.strip().splitlines()[-1])
+        return subprocess.Popen([sys.executable, "-c", _RSS_CHILD, str(work)], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=child_env())
 
-    small, large = run(20_000), run(200_000)
+    def result(p):
+        out, err = p.communicate(timeout=1200)
+        assert p.returncode == 0, err[-3000:]
+        return json.loads(out.strip().splitlines()[-1])
+
+    # each size in its own process (its own high-water mark), both at once
+    procs = [start(20_000), start(200_000)]
+    small, large = (result(p) for p in procs)
     assert small["processed"] == 20_000 and large["processed"] == 200_000
     grown_small = small["peak_kb"] - small["base_kb"]
     grown_large = large["peak_kb"] - large["base_kb"]
