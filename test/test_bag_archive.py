@@ -179,6 +179,54 @@ def test_dask_archive_equals_the_serial_run_reports_failures_and_reruns_skip(clu
     assert leftovers(out, tables, bags) == []
 
 
+def test_a_rerun_with_other_settings_does_not_pass_the_old_outputs_off_as_its_own(tmp_path, capsys):
+    """Rerunning an archive with a new setting skipped every complete bag: the summary then
+    showed the old anatomy's results as the new run's. Now each row records the key of the
+    settings that made its outputs, and a rerun with other settings reports those bags."""
+    from shoulder_ros.bag.archive import settings_key
+
+    bags, out = tmp_path / "sessions", tmp_path / "out"
+    bags.mkdir()
+    for name, duration in (("a", 0.5), ("b", 0.3)):
+        write_motion_bag(bags / name, *builtin_motion("abduction", duration=duration, rate_hz=50.0))
+    code, _, err = run_cli(capsys, bags, "-o", out, "--jobs", "1", "--no-progress")
+    assert code == 0, err
+    first = summary_rows(out)
+    key = settings_key(ProcessOptions())
+    assert {r["settings"] for r in first.values()} == {key} and len(key) == 16
+    stamps = {n: (out / n / "metadata.yaml").stat().st_mtime_ns for n in "ab"}
+    # the same settings: skipped, the key kept
+    code, text, err = run_cli(capsys, bags, "-o", out, "--jobs", "1", "--no-progress")
+    assert code == 0 and "0 of 2 bags processed, 2 skipped" in err, err
+    assert {r["settings"] for r in summary_rows(out).values()} == {key}
+    # another setting: each bag reported, its outputs left as they are, still recorded as the old run's
+    code, text, err = run_cli(capsys, bags, "-o", out, "--jobs", "1", "--no-progress", "--set", "body_mass_kg=60.0")
+    other = settings_key(ProcessOptions(parameters={"body_mass_kg": 60.0}))
+    assert other != key
+    assert code == 1 and "0 of 2 bags processed, 2 failed" in err, err
+    assert f"were made with other settings (settings {key}, this run {other}): --overwrite to redo" in err
+    assert {n: (out / n / "metadata.yaml").stat().st_mtime_ns for n in "ab"} == stamps
+    rows = summary_rows(out)
+    assert {r["status"] for r in rows.values()} == {"failed"} and {r["settings"] for r in rows.values()} == {key}
+    # ... and again (the old key is not lost by the failed rows)
+    code, _, err = run_cli(capsys, bags, "-o", out, "--jobs", "1", "--no-progress", "--set", "body_mass_kg=60.0")
+    assert code == 1 and "2 failed" in err
+    # an edited model file is other settings too
+    cfg = tmp_path / "model.yaml"
+    from shoulder_ros.model.config import preset_file
+
+    cfg.write_text(preset_file("default").read_text())
+    k1 = settings_key(ProcessOptions(parameters={"model_config": str(cfg)}))
+    cfg.write_text(cfg.read_text() + "\n# edited\n")
+    assert settings_key(ProcessOptions(parameters={"model_config": str(cfg)})) != k1
+    # --overwrite redoes them with the new settings
+    code, _, err = run_cli(capsys, bags, "-o", out, "--jobs", "1", "--no-progress", "--set", "body_mass_kg=60.0",
+                           "--overwrite")
+    assert code == 0, err
+    assert {r["settings"] for r in summary_rows(out).values()} == {other}
+    assert all((out / n / "metadata.yaml").stat().st_mtime_ns != stamps[n] for n in "ab")
+
+
 @pytest.mark.slow
 def test_default_engine_is_a_local_cluster_and_equals_the_local_pool(bags, serial, tmp_path, capsys):
     """--engine dask without --scheduler starts its own LocalCluster; --jobs (local) gives the same bags."""

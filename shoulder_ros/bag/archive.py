@@ -27,7 +27,13 @@ also builds it when the worker starts (:class:`ModelPlugin`).
 
 A rerun skips the bags whose outputs are complete (:func:`complete`: the output bag finalised,
 i.e. renamed into place with its ``metadata.yaml``, and its table when one is asked for);
-``overwrite`` redoes them. The summary of every bag, skipped ones included with the figures of
+``overwrite`` redoes them. A complete output made with other settings is not skipped: the
+summary records the key of the settings each output was made with (:func:`settings_key`: the
+estimator parameters, the contents of the model file, the topics, the storage, the path of the
+solve and the package version), and a rerun with other settings reports such a bag failed
+("made with other settings ... --overwrite to redo"), leaving its outputs as they are, instead
+of passing stale results off as this run's. (An output with no row in the summary, e.g. a
+summary deleted by hand, cannot be checked and is skipped.) The summary of every bag, skipped ones included with the figures of
 the run that made them, is written to ``OUT/summary.csv`` (:data:`SUMMARY_COLUMNS`), replaced
 atomically during the run (every :data:`SUMMARY_EVERY_S` with the bags done so far) and at
 its end.
@@ -56,14 +62,14 @@ except ImportError:  # pragma: no cover - exercised by the missing-extra test in
     _WorkerPlugin = object
 
 __all__ = ["ENGINES", "SUMMARY_NAME", "SUMMARY_COLUMNS", "INSTALL_HINT", "ArchiveError", "BagResult", "run_bag",
-           "worker_model", "complete", "run_archive", "require_dask", "read_summary", "write_summary",
+           "worker_model", "complete", "settings_key", "run_archive", "require_dask", "read_summary", "write_summary",
            "ModelPlugin", "peak_contact_force", "local_cluster"]
 
 ENGINES = ("local", "dask")
 SUMMARY_NAME = "summary.csv"
 #: columns of ``OUT/summary.csv``, one row per bag
 SUMMARY_COLUMNS = ("input", "output", "csv", "samples", "processed", "rejected", "lost", "peak_contact_force_n",
-                   "unstable_fraction", "seconds", "status", "error", "worker")
+                   "unstable_fraction", "seconds", "status", "error", "worker", "settings")
 STATUSES = ("ok", "failed", "skipped")
 INSTALL_HINT = "pip install 'shoulder_ros[cluster]' (or pip install 'dask[distributed]')"
 #: default limit for reaching a scheduler [s]
@@ -94,6 +100,7 @@ class BagResult:
     unstable_fraction: float | None = None  # unstable samples / processed samples
     seconds: float | None = None  # wall time of the task on its worker
     worker: str | None = None  # host:pid of the process that ran it
+    settings: str | None = None  # settings_key of the run that made the outputs
     summary: ProcessSummary | None = None  # the full summary (runs of this process only)
     cpu_seconds: float | None = None  # CPU time of the task's thread (not in summary.csv)
 
@@ -112,7 +119,8 @@ class BagResult:
                 "rejected": num(self.rejected, "d"), "lost": num(self.lost, "d"),
                 "peak_contact_force_n": num(self.peak_contact_force_n, ".3f"),
                 "unstable_fraction": num(self.unstable_fraction, ".6f"), "seconds": num(self.seconds, ".3f"),
-                "status": self.status, "error": self.error or "", "worker": self.worker or ""}
+                "status": self.status, "error": self.error or "", "worker": self.worker or "",
+                "settings": self.settings or ""}
 
     @classmethod
     def from_row(cls, row: dict) -> "BagResult":
@@ -129,7 +137,7 @@ class BagResult:
                    processed=get("processed", int), rejected=get("rejected", int), lost=get("lost", int),
                    peak_contact_force_n=get("peak_contact_force_n", float),
                    unstable_fraction=get("unstable_fraction", float), seconds=get("seconds", float),
-                   worker=row.get("worker") or None)
+                   worker=row.get("worker") or None, settings=(row.get("settings") or "").strip() or None)
 
     def line(self) -> str:
         """One line for the terminal."""
@@ -267,6 +275,35 @@ def run_bag(job: Job, options: ProcessOptions, *, progress=None, should_stop=Non
                      unstable_fraction=summary.unstable_samples / processed if processed else 0.0,
                      seconds=time.perf_counter() - started, worker=worker, summary=summary,
                      cpu_seconds=time.thread_time() - cpu)
+
+
+def settings_key(options: ProcessOptions) -> str:
+    """A short key (16 hex digits) of everything that decides a bag's outputs besides the bag.
+
+    The validated estimator parameters, the contents of the model file they name (a file edited
+    in place is other settings), the topics, namespace and node name, the storage and bag
+    version, whether inputs are copied, the solve path (batch or per sample: equal to rounding,
+    not bit for bit) and the package version.
+    """
+    import hashlib
+    import json
+
+    from .. import __version__
+
+    opts = options.validated()
+    params = dict(opts.parameters)
+    config = params.get("model_config") or None
+    digest = None
+    if config is not None:
+        with open(config, "rb") as fh:
+            digest = hashlib.sha256(fh.read()).hexdigest()
+    what = {"parameters": params, "model_config_sha256": digest, "joint_topic": opts.joint_topic,
+            "hand_load_topic": opts.hand_load_topic, "wrench_topic": opts.wrench_topic,
+            "namespace": opts.namespace, "node_name": opts.node_name, "storage": opts.storage,
+            "version": opts.version, "copy_inputs": opts.copy_inputs, "batch": opts.batch,
+            "package": __version__}
+    text = json.dumps(what, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def complete(job: Job) -> bool:
@@ -482,11 +519,14 @@ def run_archive(jobs, options: ProcessOptions, *, engine: str = "local", workers
     # absolute paths: the workers of a cluster do not share this process's working folder
     jobs = [Job(j.input.absolute(), j.output.absolute(), None if j.csv is None else j.csv.absolute()) for j in jobs]
     previous = read_summary(summary) if summary is not None else {}
+    key = settings_key(options)
     by_output = {}  # the results so far, also for the table of an interrupted run
     notify = on_done or (lambda result: None)
     last_write = [time.monotonic()]
 
     def on_done(result):
+        if result.status == "ok":
+            result = dataclasses.replace(result, settings=key)
         by_output[Path(result.output)] = result
         notify(result)
         if summary is not None and time.monotonic() - last_write[0] >= SUMMARY_EVERY_S:
@@ -502,9 +542,15 @@ def run_archive(jobs, options: ProcessOptions, *, engine: str = "local", workers
             job.csv.parent.mkdir(parents=True, exist_ok=True)
         if not overwrite and complete(job):
             old = previous.get(str(job.output))
+            if old is not None and old.settings is not None and old.settings != key:
+                # the outputs on disk are another run's: said, kept, and still recorded as theirs
+                on_done(dataclasses.replace(BagResult.failed(
+                    job, f"its outputs in {job.output} were made with other settings (settings {old.settings}, "
+                         f"this run {key}): --overwrite to redo them with these"), settings=old.settings))
+                continue
             res = dataclasses.replace(old, status="skipped", error=None) if old is not None and old.status != \
                 "failed" else BagResult(str(job.input), str(job.output), None if job.csv is None else str(job.csv),
-                                        status="skipped")
+                                        status="skipped", settings=None if old is None else old.settings)
             on_done(res)
         else:
             todo.append(job)
