@@ -17,12 +17,19 @@ per-sample topics): 287 us per sample against 1351 us for rosbags' build and ser
 3001 samples took 3.9-4.1 s of CPU with it, 5.5-5.9 s without; the live node (with a feeder
 and a subscriber in the same process) 0.96-1.14 ms of CPU per sample with it, 1.33-2.03 ms
 publishing rclpy messages.
+
+The switch: the environment variable ``SHOULDER_ROS_CDR`` (read once, when this module is
+imported) is ``compiled`` (the default: the generated writer) or ``rosbags`` (every message
+through :func:`build` and rosbags' serialiser; the live node then publishes rclpy messages, see
+:func:`shoulder_ros.node.messages.cdr_serializer`). :func:`use_compiled` reads or changes it
+within a process (a node takes it when it creates its publishers). Both give the same bytes.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import os
 import struct
 import weakref
 from typing import Any
@@ -31,7 +38,33 @@ import numpy as np
 from rosbags.interfaces import Nodetype
 
 __all__ = ["typestore", "build", "serialize", "cdr_writer", "deserialize", "plain", "known_type", "ensure_type",
-           "MessageBuildError"]
+           "MessageBuildError", "use_compiled", "CDR_ENV"]
+
+#: the environment variable of the switch: ``compiled`` (default) or ``rosbags``
+CDR_ENV = "SHOULDER_ROS_CDR"
+_CDR_CHOICES = ("compiled", "rosbags")
+
+
+def _compiled_from_env() -> bool:
+    value = os.environ.get(CDR_ENV, "").strip() or "compiled"
+    if value not in _CDR_CHOICES:
+        raise ValueError(f"{CDR_ENV} must be one of {', '.join(_CDR_CHOICES)} (or unset: compiled), got {value!r}")
+    return value == "compiled"
+
+
+_COMPILED = [_compiled_from_env()]  # read once, at import
+
+
+def use_compiled(flag: bool | None = None) -> bool:
+    """Whether :func:`serialize` uses the generated writer; ``flag`` (a bool) changes it. Returns the setting.
+
+    Starts from ``SHOULDER_ROS_CDR`` (see the module docstring); False: rosbags' serialiser only.
+    """
+    if flag is not None:
+        if not isinstance(flag, bool):
+            raise ValueError(f"use_compiled takes True, False or None, got {flag!r}")
+        _COMPILED[0] = flag
+    return _COMPILED[0]
 
 #: numpy dtypes of the numeric ROS base types (arrays of these are numpy arrays in rosbags)
 _DTYPES = {
@@ -244,13 +277,15 @@ def serialize(typename: str, fields: dict, store=None, *, finite: bool = True) -
     Plain Python values (float, int, bool, str, lists, nested dicts) go through a writer
     compiled once per type (:func:`cdr_writer`); anything else (numpy values, a value that
     needs converting, an invalid field) takes the path of :func:`build` and rosbags'
-    serialiser, which gives the same bytes or the error naming the field.
+    serialiser, which gives the same bytes or the error naming the field. With the switch
+    off (:func:`use_compiled`) every message takes that path.
     """
     store = typestore() if store is None else store
-    try:
-        return cdr_writer(typename, store)(fields, finite)
-    except _Slow:
-        pass
+    if _COMPILED[0]:
+        try:
+            return cdr_writer(typename, store)(fields, finite)
+        except _Slow:
+            pass
     return bytes(store.serialize_cdr(build(typename, fields, store, finite=finite), typename))
 
 

@@ -159,11 +159,11 @@ def cdr_serializer(type_name: str):
         return _serializers[type_name]
     from rclpy.serialization import deserialize_message, serialize_message
 
-    from ..codec import known_type, serialize, typestore
+    from ..codec import known_type, serialize, typestore, use_compiled
 
     store = typestore()
     ok = False
-    if known_type(type_name, store):
+    if use_compiled() and known_type(type_name, store):  # SHOULDER_ROS_CDR=rosbags: rclpy messages
         probe = probe_fields(type_name, store)
         try:
             cls = message_class(type_name)
