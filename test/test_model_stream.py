@@ -118,10 +118,10 @@ def test_hysteresis_of_the_instability_state():
     s.set_threshold(math.radians(5.0), math.radians(2.0))
     seq = []
     for margin_deg in (10, 6, 4.9, 5.5, 6.9, 7.1, 4.0):
-        seq.append(s._monitor.update(True, math.radians(margin_deg)))
+        seq.append(s.monitor.update(True, math.radians(margin_deg)))
     S, U = StabilityState.STABLE, StabilityState.UNSTABLE
     assert seq == [S, S, U, U, U, S, U]
-    assert s._monitor.update(False, 0.0) == StabilityState.UNKNOWN
+    assert s.monitor.update(False, 0.0) == StabilityState.UNKNOWN
     with pytest.raises(ValueError):
         s.set_threshold(float("nan"), 0.0)
 
@@ -158,3 +158,120 @@ def test_a_non_finite_result_is_never_passed_on():
     assert isinstance(out, Rejection) and out.reason == "non_finite_output"
     assert s.stats.rejected["non_finite_output"] == 1 and s.stats.processed == 0
     assert "contact_force" in out.detail
+
+
+def _snapshot_scenario():
+    """(stamp_ns, event, args) of a stream with loads, a wrench, rejections, a gap and an elbow-free motion."""
+    t = np.arange(400) * 0.01
+    q = np.column_stack([0.3 + 0.5 * np.sin(1.3 * t), 0.2 + 1.2 * np.abs(np.sin(0.9 * t)), -0.4 * np.sin(2.1 * t)])
+    events = []
+    for k in range(400):
+        if 250 <= k < 260:
+            continue  # 10 samples lost
+        stamp = int(round(t[k] * 1e9)) + 1
+        if k == 120:
+            events.append(("hand", (stamp, 1.5)))
+        if k == 300:
+            events.append(("wrench", (stamp, "humerus", [0.0, 15.0, -5.0], [0.2, 0.0, 0.0])))
+        if k == 310:
+            events.append(("sample", (stamp, J, [0.1, float("nan"), 0.0])))  # rejected: non_finite
+        if k == 320:
+            events.append(("sample", (stamp - 30 * MS, J, list(q[k]))))  # rejected: out_of_order
+        events.append(("sample", (stamp, J, list(q[k]))))
+    return events
+
+
+def _feed(s, events, start=0):
+    """Feed ``events`` (from index ``start`` of the scenario: the receive clock is the index)."""
+    out = []
+    for i, (kind, args) in enumerate(events, start):
+        if kind == "hand":
+            s.add_hand_load(*args)
+        elif kind == "wrench":
+            s.add_wrench(*args)
+        else:
+            out.append(s.process(*args, monotonic_s=float(i)))
+    return out
+
+
+def _assert_same_outputs(got, want):
+    assert len(got) == len(want)
+    for g, w in zip(got, want):
+        assert type(g) is type(w)
+        if isinstance(w, Rejection):
+            assert (g.reason, g.detail) == (w.reason, w.detail)
+            continue
+        assert (g.stamp_ns, g.settling, g.hand_load_kg, g.wrench_applied) == (w.stamp_ns, w.settling, w.hand_load_kg,
+                                                                            w.wrench_applied)
+        gd, wd = g.result.as_dict(), w.result.as_dict()
+        gd.pop("compute_time"), wd.pop("compute_time")
+        assert gd.keys() == wd.keys()
+        for k in wd:  # bit for bit, qp_solves (the warm start) included
+            np.testing.assert_array_equal(np.asarray(gd[k]), np.asarray(wd[k]), err_msg=k)
+
+
+def _counters(s):
+    st = s.stats
+    return {k: (list(v) if k == "receive_times" else v) for k, v in vars(st).items() if k != "compute_times"}
+
+
+@pytest.mark.parametrize("preset", [None, "paper"])
+def test_a_restored_snapshot_gives_the_outputs_of_the_uninterrupted_stream(preset):
+    model = ShoulderModel.from_config(preset=preset)
+    events = _snapshot_scenario()
+    cut = next(i for i, (kind, args) in enumerate(events) if kind == "sample" and args[0] > 2 * 10**9)
+    ref = StabilityStream(model)
+    want = _feed(ref, events)
+    assert sum(isinstance(o, Rejection) for o in want) == 2 and ref.stats.lost == 10
+    assert any(o.result.qp_solves > 0 for o in want if isinstance(o, StreamOutput))  # the warm start is used
+
+    s = StabilityStream(model)
+    head = _feed(s, events[:cut])
+    snap = s.snapshot()
+    _assert_same_outputs(head + _feed(s, events[cut:], cut), want)
+    assert _counters(s) == _counters(ref)
+    # the state after the snapshot is changed every way the stream allows, then restored
+    s.set_default_hand_load(3.0)
+    s.set_aux_timeout(0.05)
+    s.set_wrench_point([0.0, -0.2, 0.0])
+    s.set_threshold(0.5, 0.1)
+    s.reset()  # a new solver state, counters cleared
+    s.restore(snap)
+    _assert_same_outputs(head + _feed(s, events[cut:], cut), want)
+    assert _counters(s) == _counters(ref)
+    s.restore(snap)  # a snapshot restores any number of times
+    _assert_same_outputs(head + _feed(s, events[cut:], cut), want)
+
+    # the warm start is part of it: without its active set the QP count differs
+    s.restore(snap)
+    s.solver_state.solver.active_set = None
+    cold = _feed(s, events[cut:], cut)
+    assert ([int(o.result.qp_solves) for o in cold if isinstance(o, StreamOutput)]
+            != [int(o.result.qp_solves) for o in want[len(head):] if isinstance(o, StreamOutput)])
+
+
+def test_a_snapshot_restores_only_its_own_stream(model):
+    a, b = StabilityStream(model), StabilityStream(model)
+    with pytest.raises(ValueError, match="another stream"):
+        b.restore(a.snapshot())
+    with pytest.raises(ValueError, match="StreamSnapshot"):
+        a.restore({"stats": None})
+
+
+#: attributes of a stream fixed at its construction (not in a snapshot)
+FIXED_FIELDS = {"model", "_solver_state", "elbow_joint_name", "_elbow_range", "joint_names", "_names_list", "_wanted",
+                "wrench_frame", "wrench_sensor_frame", "wrench_sensor_R", "wrench_sensor_p", "gap_factor",
+                "session_gap_ns"}
+
+
+def test_every_attribute_of_the_stream_is_in_its_snapshot_or_fixed(model):
+    s = StabilityStream(model, elbow_joint_name="elbow_flexion", wrench_sensor_frame="sensor")
+    _feed(s, _snapshot_scenario()[:50])
+    names = set(vars(s))
+    state = set(StabilityStream.STATE_FIELDS)
+    assert not state & FIXED_FIELDS
+    assert names == state | FIXED_FIELDS, (
+        f"attributes neither saved by snapshot() nor fixed: {sorted(names - state - FIXED_FIELDS)}; "
+        f"listed but absent: {sorted((state | FIXED_FIELDS) - names)}")
+    snap = s.snapshot()
+    assert snap._state["_dif"] is not s._dif and snap._state["stats"] is not s.stats  # copies, not the live objects

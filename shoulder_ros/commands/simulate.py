@@ -268,6 +268,8 @@ class _ChunkSolver:
     def __init__(self, model, hand_load_kg, zero_phase=False):
         import numpy as np  # noqa: PLC0415
 
+        from ..model.stability import StabilityMonitor  # noqa: PLC0415
+
         self.model = model
         self.hand = hand_load_kg
         self.zero_phase = zero_phase
@@ -275,12 +277,14 @@ class _ChunkSolver:
         self._tail_t = np.zeros(0)
         self._tail_q = np.zeros((0, 3))
         self._tail_e = np.zeros(0)
-        self._monitor = model.make_monitor()
+        self._monitor = StabilityMonitor.from_settings(model.settings)
         self._solver_state = model.new_state()  # one warm start across the chunks, as one call has
         self.chunks = 0
 
     def solve(self, t, q, scapula=None, elbow=None):
         import numpy as np  # noqa: PLC0415
+
+        from ..model.stability import monitored  # noqa: PLC0415
 
         if self.zero_phase and self.chunks:
             raise ValueError("the zero-phase estimator needs the whole motion in one chunk")
@@ -299,7 +303,7 @@ class _ChunkSolver:
         if w:
             res = res.sample(slice(w, None))
         mon = self._monitor
-        judged, margins = self.model.monitored(res)
+        judged, margins = monitored(self.model.settings, res)
         res.state = np.array([mon.update(bool(v), float(m)) for v, m in zip(judged, margins)], dtype=np.int64)
         keep = tt >= tt[-1] - self.warm_s
         self._tail_t, self._tail_q = tt[keep].copy(), qq[keep].copy()

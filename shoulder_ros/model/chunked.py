@@ -23,17 +23,20 @@ The batch path evaluates the same expressions on arrays (:mod:`.vec3`), so the r
 with the per-sample stream to rounding (tested to 1e-9 on every output field). A sample the
 stream would reject after its solve (``solver_error``, ``non_finite_output``: never expected)
 does not update the stream's last stamp, which changes how the samples after it are judged;
-when a chunk holds one, the stream's state saved at the start of the chunk is restored and
-the chunk's messages are replayed through ``process`` one by one, so those rare cases are the
+when a chunk holds one, the stream's state saved at the start of the chunk
+(:meth:`StabilityStream.snapshot <.stream.StabilityStream.snapshot>`) is restored and the
+chunk's messages are replayed through ``process`` one by one, so those rare cases are the
 stream's exactly too.
+
+Only the stream's public interface is used (``prepare``, ``mark_processed``, ``settling``,
+``monitor``, ``solver_state``, ``snapshot``/``restore``); which samples the monitor judges, and
+with which margin, is :func:`.stability.monitored` of the model settings, as in ``process``.
 
 Memory is bounded by the chunk: nothing of a solved chunk is kept.
 """
 
 from __future__ import annotations
 
-import collections
-import copy
 import time
 from dataclasses import dataclass
 
@@ -43,7 +46,7 @@ from .core import Result
 from .kinematics import ArmState, girdle_of
 from .loadsharing import SolveStatus
 from .rotations import yxy_from_matrix
-from .stability import StabilityState
+from .stability import StabilityState, monitored
 from .stream import Rejection, StabilityStream, StreamOutput
 from .validation import quote
 
@@ -129,20 +132,12 @@ class ChunkedStream:
         return len(self._staged) >= self.chunk
 
     def _save(self):
+        """The stream's state at the start of the chunk (once per chunk), for a replay."""
         if self._saved is None:
-            s = self.stream
-            model = s.model
-            solver_state = s.solver_state
-            memo = {id(model): model, id(solver_state): solver_state}  # the state object is kept, its active set saved
-            for d in (s.stats.compute_times, s.stats.receive_times):  # numbers: a shallow copy is a copy
-                memo[id(d)] = collections.deque(d, d.maxlen)
-            self._saved = (copy.deepcopy(s.__dict__, memo), solver_state.solver._active)
+            self._saved = self.stream.snapshot()
 
     def _restore(self):
-        state, active = self._saved
-        self.stream.__dict__.clear()
-        self.stream.__dict__.update(state)
-        self.stream.solver_state.solver._active = active
+        self.stream.restore(self._saved)
 
     # -- auxiliary inputs (in arrival order, between the samples) -------------------------------
     def add_hand_load(self, stamp_ns: int, kg: float) -> Rejection | None:
@@ -171,9 +166,9 @@ class ChunkedStream:
         p = s.prepare(stamp_ns, names, positions, velocities, receive_ns, monotonic_s, queued_ns)
         if isinstance(p, Rejection):
             return p
-        s._last_ns = p.stamp_ns  # as after a solve; a sample rejected after it replays the chunk
+        s.mark_processed(p.stamp_ns)  # as after a solve; a sample rejected after it replays the chunk
         self._staged.append(_Staged(p.stamp_ns, p.from_receive, p.R, p.w, p.a, p.q, float(p.hand), p.wrench, p.point,
-                                    p.elbow, not s._dif.settled))
+                                    p.elbow, s.settling))
         return len(self._staged) - 1
 
     def _batch(self) -> Result:
@@ -246,12 +241,12 @@ class ChunkedStream:
             return None
         s = self.stream
         st = s.stats
-        judged, margin = self.model.monitored(res)
+        judged, margin = monitored(self.model.settings, res)
         judged = np.asarray(judged, dtype=bool).tolist()
         margin = np.asarray(margin, dtype=float).tolist()
         n = len(S)
         dt = (time.perf_counter() - t0) / n
-        mon = s._monitor
+        mon = s.monitor
         state = [mon.update(j, m) for j, m in zip(judged, margin)]
         res.state = np.array(state, dtype=np.int64)
         res.compute_time = np.full(n, dt)

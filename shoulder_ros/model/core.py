@@ -30,7 +30,8 @@ from .rhythm import rhythm_from_settings
 from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus, solve_many
 from .rotations import (angular_velocity_from_yxy, axis_rotation, matrix_from_yxy, partial_velocities, yxy_from_matrix,
                         yxy_rows)
-from .stability import StabilityMonitor, StabilityState, force_angles, inside_region, locus, region_polygon
+from .stability import (StabilityMonitor, StabilityState, force_angles, inside_region, locus, monitored,
+                        region_polygon)
 from .validation import ConfigError, read_yaml
 from .vec3 import ARRAY, FLOAT, add, mtm, mtv, mv, rows
 from .wrapping import MusclePaths, muscle_paths, path_components
@@ -465,55 +466,6 @@ class ShoulderModel:
         """A new per-stream :class:`SolverState` (cold warm start) for the solves of one stream."""
         return SolverState(self, record=record)
 
-    def make_differentiator(self) -> RotationDifferentiator:
-        return RotationDifferentiator(self.settings.cutoff_hz, self.settings.max_gap_s)
-
-    def monitored_margin(self, res):
-        """The quantity the instability monitor judges, per sample of ``res``.
-
-        With the ``capacity`` measure: minus the anterior stability capacity used (the monitor
-        of :meth:`make_monitor` then raises UNSTABLE above ``capacity_threshold``). With the
-        ``margin`` measure: the anterior stability margin [rad], except in the constrained mode:
-        there the force is kept inside the region whenever bounded muscle forces allow it, so it
-        sits on the rim (margin 0 up to rounding) and the alarm is that they cannot: +inf when
-        the region is reachable, -inf when not.
-        """
-        if self.settings.stability_measure == "capacity":
-            return -np.asarray(res.anterior_capacity, dtype=float)
-        if self._mode == "constrained":
-            return np.where(np.asarray(res.stability_feasible, dtype=bool), np.inf, -np.inf)
-        return res.anterior_margin
-
-    def monitored(self, res):
-        """(valid, margin) per sample of ``res``: what the instability monitor judges.
-
-        ``margin`` is :meth:`monitored_margin`. With the ``capacity`` measure a sample whose
-        capacity used exceeds the threshold counts as judged even when its estimate is not valid
-        (the balance itself out of reach): the muscles then cannot hold the joint, which is the
-        risk the state reports.
-        """
-        valid = np.asarray(res.valid, dtype=bool)
-        if self.settings.stability_measure == "capacity":
-            valid = valid | (np.asarray(res.anterior_capacity, dtype=float) > self.settings.capacity_threshold)
-        return valid, self.monitored_margin(res)
-
-    def monitor_limits(self, threshold=None, hysteresis=None):
-        """(threshold, hysteresis) of the monitor in the units of :meth:`monitored_margin`.
-
-        ``threshold`` and ``hysteresis`` are in the measure's units (capacity fraction, or rad
-        for the margin); None: the settings'.
-        """
-        if self.settings.stability_measure == "capacity":
-            t = self.settings.capacity_threshold if threshold is None else threshold
-            h = self.settings.capacity_hysteresis if hysteresis is None else hysteresis
-            return -float(t), float(h)
-        t = self.settings.threshold if threshold is None else threshold
-        h = self.settings.hysteresis if hysteresis is None else hysteresis
-        return float(t), float(h)
-
-    def make_monitor(self) -> StabilityMonitor:
-        return StabilityMonitor(*self.monitor_limits())
-
     @property
     def body_weight(self) -> float:
         """Body weight [N] used for %BW."""
@@ -733,7 +685,7 @@ class ShoulderModel:
         if zero_phase:
             w, a = zero_phase_rates(t, R, self.settings.cutoff_hz, w_meas)
         else:
-            dif = self.make_differentiator()
+            dif = RotationDifferentiator.from_settings(self.settings)
             Rl, tl = R.tolist(), t.tolist()
             wl = [None] * len(tl) if w_meas is None else w_meas.tolist()
             rates = [dif.update_rows(tk, Rk, wk) for tk, Rk, wk in zip(tl, Rl, wl)]
@@ -750,8 +702,9 @@ class ShoulderModel:
         res = self.solve_state(state, hand_load_kg=hand_load_kg, external_force=external_force,
                                external_moment=external_moment, external_point=external_point,
                                elbow_flexion=elbow_flexion, solver_state=solver_state)
-        mon = self.make_monitor()
-        res.state = np.array([mon.update(bool(v), float(m)) for v, m in zip(*self.monitored(res))], dtype=np.int64)
+        mon = StabilityMonitor.from_settings(self.settings)
+        res.state = np.array([mon.update(bool(v), float(m)) for v, m in zip(*monitored(self.settings, res))],
+                             dtype=np.int64)
         res.compute_time = np.full(len(t), (time.perf_counter() - t0) / len(t))
         return res
 

@@ -63,6 +63,11 @@ class RotationDifferentiator:
         self.max_gap = float(max_gap)
         self.reset()
 
+    @classmethod
+    def from_settings(cls, settings) -> "RotationDifferentiator":
+        """A new estimator with the model settings' ``cutoff_hz`` and ``max_gap_s``."""
+        return cls(settings.cutoff_hz, settings.max_gap_s)
+
     def reset(self):
         self._t = None
         self._R = None

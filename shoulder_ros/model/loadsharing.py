@@ -107,6 +107,20 @@ class LoadSharingSolver:
         self._box_sense = np.zeros(n, dtype=np.int32)
         self._range_sense = np.zeros(n + 3, dtype=np.int32)
 
+    @property
+    def active_set(self):
+        """The warm start's active set, (lower, upper) index tuples of the last bounded solve, or
+        None. Assigning one saved earlier makes the next solves start from it (a stream's
+        snapshot and restore); OSQP's iterates are not part of it."""
+        return self._active
+
+    @active_set.setter
+    def active_set(self, value):
+        if value is not None and not (isinstance(value, tuple) and len(value) == 2
+                                      and all(isinstance(x, tuple) for x in value)):
+            raise ValueError(f"active_set must be None or (lower, upper) tuples of indices, got {value!r}")
+        self._active = value
+
     def reset(self):
         """Forget the warm start: the active set and OSQP's iterates (OSQP stays set up)."""
         self._active = None

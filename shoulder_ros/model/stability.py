@@ -19,7 +19,10 @@ i.e. has a negative Z component.
   constraints of the Delft shoulder model; its polygonal inscribed approximation
   (:func:`region_polygon`) is what the constrained load-sharing modes enforce.
 * Anterior stability margin: anterior balance stability angle minus the anterior angle.
-* Anterior-instability state with hysteresis (:class:`StabilityMonitor`).
+* Anterior-instability state with hysteresis (:class:`StabilityMonitor`). Which samples it
+  judges and with which margin is a pure function of the model settings and a result
+  (:func:`monitored`); a stream builds its own monitor from the settings
+  (:meth:`StabilityMonitor.from_settings`) and owns it.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ import numpy as np
 from .vec3 import ARRAY
 
 __all__ = ["StabilityState", "locus", "force_angles", "inside_region", "StabilityMonitor",
-           "rim_directions", "region_polygon", "RIM_TOLERANCE"]
+           "rim_directions", "region_polygon", "RIM_TOLERANCE", "monitored", "monitored_margin", "monitor_limits"]
 
 #: A force whose magnitude is below this [N] has no direction (no locus, no angles).
 MIN_FORCE = 1e-9
@@ -108,6 +111,54 @@ def region_polygon(bsa: dict, sides: int) -> np.ndarray:
     return G
 
 
+def monitored_margin(settings, res):
+    """The quantity the instability monitor judges, per sample of ``res``.
+
+    ``settings``: the model's :class:`~.config.Settings`; ``res``: a :class:`~.core.Result` (one
+    sample or a batch). With the ``capacity`` measure: minus the anterior stability capacity
+    used (the monitor of :meth:`StabilityMonitor.from_settings` then raises UNSTABLE above
+    ``capacity_threshold``). With the ``margin`` measure: the anterior stability margin [rad],
+    except in the constrained mode: there the force is kept inside the region whenever bounded
+    muscle forces allow it, so it sits on the rim (margin 0 up to rounding) and the alarm is
+    that they cannot: +inf when the region is reachable, -inf when not.
+    """
+    if settings.stability_measure == "capacity":
+        return -np.asarray(res.anterior_capacity, dtype=float)
+    if settings.load_sharing_mode == "constrained":
+        return np.where(np.asarray(res.stability_feasible, dtype=bool), np.inf, -np.inf)
+    return res.anterior_margin
+
+
+def monitored(settings, res):
+    """(judged, margin) per sample of ``res``: which samples the instability monitor judges, and
+    with which margin (:func:`monitored_margin`). A pure function of the settings and the result.
+
+    A sample is judged when its estimate is valid. With the ``capacity`` measure a sample whose
+    capacity used exceeds the threshold counts as judged even when its estimate is not valid
+    (the balance itself out of reach): the muscles then cannot hold the joint, which is the risk
+    the state reports.
+    """
+    valid = np.asarray(res.valid, dtype=bool)
+    if settings.stability_measure == "capacity":
+        valid = valid | (np.asarray(res.anterior_capacity, dtype=float) > settings.capacity_threshold)
+    return valid, monitored_margin(settings, res)
+
+
+def monitor_limits(settings, threshold=None, hysteresis=None):
+    """(threshold, hysteresis) of the monitor in the units of :func:`monitored_margin`.
+
+    ``threshold`` and ``hysteresis`` are in the measure's units (capacity fraction, or rad for
+    the margin); None: the settings'.
+    """
+    if settings.stability_measure == "capacity":
+        t = settings.capacity_threshold if threshold is None else threshold
+        h = settings.capacity_hysteresis if hysteresis is None else hysteresis
+        return -float(t), float(h)
+    t = settings.threshold if threshold is None else threshold
+    h = settings.hysteresis if hysteresis is None else hysteresis
+    return float(t), float(h)
+
+
 class StabilityMonitor:
     """Anterior-instability state of a stream, with hysteresis.
 
@@ -125,6 +176,11 @@ class StabilityMonitor:
         self.hysteresis = float(hysteresis)
         self.state = StabilityState.UNKNOWN
 
+    @classmethod
+    def from_settings(cls, settings) -> "StabilityMonitor":
+        """A new monitor (state UNKNOWN) with the limits of the model settings (:func:`monitor_limits`)."""
+        return cls(*monitor_limits(settings))
+
     def reset(self):
         self.state = StabilityState.UNKNOWN
 
@@ -132,7 +188,7 @@ class StabilityMonitor:
         if not valid:
             self.state = StabilityState.UNKNOWN
         elif self.state == StabilityState.UNSTABLE:
-            if margin > self.threshold + self.hysteresis:  # margin may be +/-inf (see ShoulderModel.monitored_margin)
+            if margin > self.threshold + self.hysteresis:  # margin may be +/-inf (see monitored_margin)
                 self.state = StabilityState.STABLE
         elif margin < self.threshold:
             self.state = StabilityState.UNSTABLE

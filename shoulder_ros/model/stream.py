@@ -6,6 +6,13 @@ Both the ROS node and ``shoulder-stability bag process`` feed every JointState s
 stamp, solves the model, applies the anterior-instability hysteresis and keeps the counters
 that the diagnostics report. Live and offline results are therefore identical by construction.
 
+The model is immutable (anatomy and settings); everything that changes from sample to sample
+is the stream's own: its rate estimator and instability monitor (built from the model's
+settings), its load-sharing warm start (a :class:`~.core.SolverState`), the auxiliary inputs,
+the stamps and the counters. :meth:`StabilityStream.snapshot` copies that state and
+:meth:`StabilityStream.restore` puts it back (the chunked stream of ``bag process --batch``
+replays a chunk that way).
+
 Every sample offered is either processed or rejected with a reason (:data:`REJECT_REASONS`);
 both are counted: ``received = processed + rejected``. Samples that never arrived are counted
 from the steps between the stamps of every received sample (rejected ones included, so a
@@ -18,6 +25,7 @@ from __future__ import annotations
 
 import bisect
 import collections
+import copy
 import math
 import time
 from dataclasses import dataclass, field
@@ -25,13 +33,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .core import ELBOW_FLEXION_RANGE_DEG, INPUT_LIMITS, Result, ShoulderModel
+from .differentiation import RotationDifferentiator
 from .loadsharing import SolveStatus
 from .rotations import angular_velocity_from_yxy, matrix_from_quaternion, yxy_matrix_rows
-from .stability import StabilityState
+from .stability import StabilityMonitor, StabilityState, monitor_limits, monitored
 from .validation import quote
 from .vec3 import mv
 
-__all__ = ["StabilityStream", "StreamOutput", "Rejection", "StreamStats", "DEFAULT_JOINT_NAMES",
+__all__ = ["StabilityStream", "StreamOutput", "Rejection", "StreamStats", "StreamSnapshot", "DEFAULT_JOINT_NAMES",
            "REJECT_REASONS", "AUX_REJECT_REASONS", "sensor_transform", "QUATERNION_NORM_TOLERANCE",
            "MAX_SENSOR_OFFSET_M"]
 
@@ -316,6 +325,33 @@ class _GapCounter:
         return taken_back
 
 
+def _copy_state(state: dict) -> dict:
+    """A deep copy of per-stream state; the counters' time deques (numbers only) copied shallowly."""
+    memo = {}
+    for v in state.values():
+        if isinstance(v, StreamStats):
+            for d in (v.compute_times, v.receive_times):
+                memo[id(d)] = collections.deque(d, d.maxlen)
+    return copy.deepcopy(state, memo)
+
+
+class StreamSnapshot:
+    """The per-stream state of one :class:`StabilityStream` at one moment
+    (:meth:`StabilityStream.snapshot`); restored by :meth:`StabilityStream.restore` of that stream.
+
+    Opaque: a deep copy of the stream's state fields (:attr:`StabilityStream.STATE_FIELDS`), the
+    stream's :class:`~.core.SolverState` object and the active set of its load-sharing warm start.
+    """
+
+    __slots__ = ("_stream", "_state", "_solver_state", "_active_set")
+
+    def __init__(self, stream, state, solver_state, active_set):
+        self._stream = stream
+        self._state = state
+        self._solver_state = solver_state
+        self._active_set = active_set
+
+
 class StabilityStream:
     """Per-sample processing of a joint-angle stream with a :class:`ShoulderModel`.
 
@@ -341,7 +377,18 @@ class StabilityStream:
         (:data:`~.core.ELBOW_FLEXION_RANGE_DEG`) as ``elbow_out_of_range``. The angle moves the
         forearm and hand (and a wrench point left at the hand's centre of mass); its own rates
         are not used.
+
+    The stream owns its per-stream state (:attr:`STATE_FIELDS`, its solver state): the model is
+    only read. :meth:`snapshot` and :meth:`restore` save and put back that state.
     """
+
+    #: The attributes that change as samples and auxiliary inputs arrive, and those the run-time
+    #: setters change (``set_default_hand_load``, ``set_aux_timeout``, ``set_wrench_point``; the
+    #: threshold lives in the monitor): what :meth:`snapshot` copies. The others are fixed at
+    #: construction; the solver state is kept by reference with its warm start's active set.
+    STATE_FIELDS = ("_dif", "_monitor", "_hand", "_wrench", "stats", "_last_ns", "_seen_ns", "_epoch_ns", "_gaps",
+                    "_back_run", "_back_last", "last_input_monotonic",
+                    "default_hand_load_kg", "aux_timeout_ns", "wrench_point", "_point_is_hand")
 
     def __init__(self, model: ShoulderModel, joint_names=DEFAULT_JOINT_NAMES, *, aux_timeout_s: float = 0.5,
                  wrench_frame: str = "humerus", wrench_point=None, gap_factor: float = 1.5,
@@ -386,8 +433,8 @@ class StabilityStream:
                 math.isfinite(session_gap_s) and 0.0 < session_gap_s <= 86400.0):
             raise ValueError(f"session_gap_s must be a number of seconds in (0, 86400], got {quote(session_gap_s)}")
         self.session_gap_ns = int(round(float(session_gap_s) * 1e9))
-        self._dif = model.make_differentiator()
-        self._monitor = model.make_monitor()
+        self._dif = RotationDifferentiator.from_settings(model.settings)  # this stream's rate estimator
+        self._monitor = StabilityMonitor.from_settings(model.settings)  # and its hysteresis
         self._solver_state = model.new_state()  # the load-sharing warm start and caches of this stream
         self._hand = _Latest()
         self._wrench = _Latest()
@@ -411,8 +458,8 @@ class StabilityStream:
         if not (math.isfinite(threshold_rad) and math.isfinite(hysteresis_rad) and hysteresis_rad >= 0):
             raise ValueError("threshold must be finite and hysteresis finite and >= 0")
         if self.model.settings.stability_measure == "margin":
-            self._monitor.threshold, self._monitor.hysteresis = self.model.monitor_limits(threshold_rad,
-                                                                                         hysteresis_rad)
+            self._monitor.threshold, self._monitor.hysteresis = monitor_limits(self.model.settings, threshold_rad,
+                                                                               hysteresis_rad)
 
     def set_default_hand_load(self, kg: float):
         """Mass [kg] held in the hand while no hand-load value has been received."""
@@ -459,9 +506,55 @@ class StabilityStream:
         return self._monitor.state
 
     @property
+    def monitor(self):
+        """This stream's :class:`~.stability.StabilityMonitor` (the hysteresis of the instability
+        state), fed with :func:`~.stability.monitored` of each result in sample order."""
+        return self._monitor
+
+    @property
+    def settling(self) -> bool:
+        """True while the rate estimator is within its settling time after a (re)start."""
+        return not self._dif.settled
+
+    @property
     def solver_state(self):
         """The :class:`~.core.SolverState` this stream passes to the model (warm start, caches)."""
         return self._solver_state
+
+    def mark_processed(self, stamp_ns: int):
+        """Make ``stamp_ns`` the stamp of the latest processed sample, as :meth:`process` does
+        after its solve: later samples are judged duplicate or out of order against it. For a
+        caller that solves the samples :meth:`prepare` returned itself (the chunked stream)."""
+        self._last_ns = int(stamp_ns)
+
+    # -- snapshot -----------------------------------------------------------------------------
+    def snapshot(self) -> StreamSnapshot:
+        """A copy of this stream's per-stream state, for :meth:`restore`.
+
+        Deep copies of the rate estimator, the monitor, the auxiliary inputs, the stamps and gap
+        counting, the counters and the run-time settings (:attr:`STATE_FIELDS`), and the active
+        set of the load-sharing warm start. After ``restore`` the stream gives the outputs and
+        counters it gave after ``snapshot``, bit for bit, ``qp_solves`` included. The stream is
+        not changed; a snapshot can be restored any number of times.
+        """
+        state = _copy_state({k: getattr(self, k) for k in self.STATE_FIELDS})
+        return StreamSnapshot(self, state, self._solver_state, self._solver_state.solver.active_set)
+
+    def restore(self, snap: StreamSnapshot):
+        """Put back the state :meth:`snapshot` saved (of this stream only: ValueError otherwise).
+
+        The solver state object of the snapshot becomes the stream's again (a :meth:`reset` since
+        replaced it) with the warm start's saved active set; its caches are values of their keys
+        and need no restoring, and OSQP's iterates are not saved (they change no result).
+        """
+        if not isinstance(snap, StreamSnapshot):
+            raise ValueError(f"restore needs a StreamSnapshot, got {type(snap).__name__}")
+        if snap._stream is not self:
+            raise ValueError("the snapshot is of another stream")
+        for k, v in _copy_state(snap._state).items():
+            setattr(self, k, v)
+        self._solver_state = snap._solver_state
+        self._solver_state.solver.active_set = snap._active_set
 
     # -- auxiliary inputs ---------------------------------------------------------------------
     def add_hand_load(self, stamp_ns: int, kg: float) -> Rejection | None:
@@ -580,7 +673,7 @@ class StabilityStream:
         it, steps the rate estimator and looks up the hand load and the interaction wrench valid
         at its stamp. The one implementation of those steps, shared by :meth:`process` and the
         chunked stream of ``bag process --batch`` (:mod:`.chunked`). Does not mark the stamp as
-        the latest solved one (``_last_ns``): the caller does after its solve.
+        the latest processed one: the caller does after its solve (:meth:`mark_processed`).
         """
         st = self.stats
         st.received += 1
@@ -679,7 +772,7 @@ class StabilityStream:
         if not res.finite:
             bad = [f for f, v in res.as_dict().items() if not np.all(np.isfinite(np.asarray(v, dtype=float)))]
             return self._reject("non_finite_output", f"non-finite {', '.join(bad)}")
-        judged, margin = self.model.monitored(res)
+        judged, margin = monitored(self.model.settings, res)
         res.state = np.int64(self._monitor.update(bool(judged), float(margin)))
         res.compute_time = np.float64(time.perf_counter() - t0)
         self._last_ns = stamp_ns
@@ -694,5 +787,5 @@ class StabilityStream:
         st.region_infeasible += not bool(res.stability_feasible)
         st.last_demand = float(res.stability_demand)
         return StreamOutput(stamp_ns=stamp_ns, result=res, stamp_from_receive_time=from_receive,
-                            settling=not self._dif.settled, hand_load_kg=float(hand), wrench_applied=wrench is not None,
+                            settling=self.settling, hand_load_kg=float(hand), wrench_applied=wrench is not None,
                             elbow_flexion=elbow)
