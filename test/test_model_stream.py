@@ -228,6 +228,8 @@ def test_a_restored_snapshot_gives_the_outputs_of_the_uninterrupted_stream(prese
     s = StabilityStream(model)
     head = _feed(s, events[:cut])
     snap = s.snapshot()
+    solver_state, active = s.solver_state, s.solver_state.solver.active_set
+    assert active is not None  # a warm start to restore
     _assert_same_outputs(head + _feed(s, events[cut:], cut), want)
     assert _counters(s) == _counters(ref)
     # the state after the snapshot is changed every way the stream allows, then restored
@@ -235,19 +237,14 @@ def test_a_restored_snapshot_gives_the_outputs_of_the_uninterrupted_stream(prese
     s.set_aux_timeout(0.05)
     s.set_wrench_point([0.0, -0.2, 0.0])
     s.set_threshold(0.5, 0.1)
-    s.reset()  # a new solver state, counters cleared
+    s.reset()  # a new solver state (no warm start), counters cleared
+    assert s.solver_state.solver.active_set is None
     s.restore(snap)
+    assert s.solver_state is solver_state and s.solver_state.solver.active_set == active
     _assert_same_outputs(head + _feed(s, events[cut:], cut), want)
     assert _counters(s) == _counters(ref)
     s.restore(snap)  # a snapshot restores any number of times
     _assert_same_outputs(head + _feed(s, events[cut:], cut), want)
-
-    # the warm start is part of it: without its active set the QP count differs
-    s.restore(snap)
-    s.solver_state.solver.active_set = None
-    cold = _feed(s, events[cut:], cut)
-    assert ([int(o.result.qp_solves) for o in cold if isinstance(o, StreamOutput)]
-            != [int(o.result.qp_solves) for o in want[len(head):] if isinstance(o, StreamOutput)])
 
 
 def test_a_snapshot_restores_only_its_own_stream(model):
