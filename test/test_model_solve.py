@@ -259,6 +259,52 @@ def test_batch_equals_per_sample_solving_of_the_same_rates(model):
         assert int(s.status) == int(bk.status)
 
 
+def test_one_sample_solve_equals_the_array_path_and_the_stream_entry(any_model):
+    # solve() of one sample takes the float path of the streams (solve_rotation); the state built
+    # with ArmState's array functions and solved by solve_state must give the same results
+    m = any_model
+    q, qd, qdd = random_motion(40, elev=(0.05, 2.9))
+    st_a, st_b, st_c = m.new_state(), m.new_state(), m.new_state()
+    for k in range(len(q)):
+        one = m.solve(q[k], qd[k], qdd[k], hand_load_kg=1.0, solver_state=st_a)
+        state = ArmState.from_humerothoracic(q[k], qd[k], qdd[k], m.anatomy.R_thorax_scapula_rest, m.rhythm)
+        ref = m.solve_state(state, hand_load_kg=1.0, solver_state=st_b)
+        R = state.R_thorax_humerus
+        fast = m.solve_rotation(R, R @ state.omega, R @ state.alpha, q[k], hand_load_kg=1.0, solver_state=st_c)
+        for f, v in one.as_dict().items():  # every field
+            if f == "compute_time":
+                continue
+            for other in (ref, fast):
+                w = np.asarray(getattr(other, f))
+                if w.dtype.kind in "biu":
+                    np.testing.assert_array_equal(np.asarray(v), w, err_msg=f)
+                else:  # the demands [Pa^2] are max_stress^2 times differences of sums of squares in [0, 1]
+                    atol = 1e-9 * m.anatomy.max_stress ** 2 if f.startswith("stability_demand") else 1e-9
+                    np.testing.assert_allclose(np.asarray(v), w, rtol=1e-9, atol=atol, err_msg=f)
+    # the same checks and messages as the array path
+    with pytest.raises(ValueError, match="q must be finite"):
+        m.solve([0.1, float("nan"), 0.0], np.zeros(3), np.zeros(3))
+    with pytest.raises(ValueError, match=r"qdot must have shape \(\.\.\., 3\)"):
+        m.solve(np.zeros(3), np.zeros(2), np.zeros(3))
+    with pytest.raises(ValueError, match="hand_load_kg must be finite, >= 0"):
+        m.solve(np.zeros(3), np.zeros(3), np.zeros(3), hand_load_kg=-1.0)
+
+
+def test_a_cold_solve_finds_the_exact_optimum_without_a_qp_solver():
+    # a one-shot solve has no warm start: the exact active-set search from the closed form's
+    # violated bounds finds the optimum (KKT-checked) where a QP solver was needed before
+    paper = ShoulderModel.from_config(preset="paper", stability_demand=False)
+    q, qd, qdd = random_motion(200, elev=(0.1, 2.7), acc=0.5)
+    warm = paper.new_state()
+    cold_qps = 0
+    for k in range(len(q)):
+        cold = paper.solve(q[k], qd[k], qdd[k])  # a reset spare state each call
+        ref = paper.solve(q[k], qd[k], qdd[k], solver_state=warm)
+        np.testing.assert_allclose(cold.muscle_forces, ref.muscle_forces, rtol=1e-9, atol=1e-9)
+        cold_qps += int(cold.qp_solves > 0 and int(cold.status) <= int(SolveStatus.BOUNDED))
+    assert cold_qps <= 0.1 * len(q), cold_qps  # balanced samples that needed a QP solver
+
+
 def test_gravity_direction_setting(model):
     supine = ShoulderModel.from_config(gravity_direction=[-1.0, 0.0, 0.0])
     q = np.array([math.radians(90), math.radians(90), 0.0])  # forward flexion 90 deg: arm points at the ceiling when supine

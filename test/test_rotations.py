@@ -250,3 +250,14 @@ def test_vec3_holds_plain_vector_algebra_only():
     assert not [n for n in vec3.__all__ if ROTATION_NAME.match(n)]
     for n in ("exp_rows", "log_rows", "yxy_matrix_rows"):
         assert not hasattr(vec3, n)
+
+
+def test_yxy_rates_rows_equal_the_array_functions():
+    from shoulder_ros.model.rotations import angular_acceleration_from_yxy, angular_velocity_from_yxy, yxy_rates_rows
+
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q, qd, qdd = rng.normal(size=(3, 3)) * (1.5, 3.0, 20.0)[0]
+        w, a = yxy_rates_rows(q.tolist(), qd.tolist(), qdd.tolist())
+        np.testing.assert_allclose(w, angular_velocity_from_yxy(q, qd), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(a, angular_acceleration_from_yxy(q, qd, qdd), rtol=0, atol=1e-12)

@@ -29,7 +29,7 @@ from .fibres import default_fibres_file, load_fibres
 from .rhythm import rhythm_from_settings
 from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus, solve_many
 from .rotations import (angular_velocity_from_yxy, axis_rotation, matrix_from_yxy, partial_velocities, yxy_from_matrix,
-                        yxy_rows)
+                        yxy_matrix_rows, yxy_rates_rows, yxy_rows)
 from .stability import (StabilityMonitor, StabilityState, force_angles, inside_region, locus, monitored,
                         region_polygon)
 from .validation import ConfigError, read_yaml
@@ -186,6 +186,19 @@ CAPACITY_MAX = 10.0
 #: Weight of the forces' squares in the capacity problem (makes it a strictly convex QP; the
 #: capacity found is then larger than the exact linear-programme value by a negligible amount).
 CAPACITY_EPS = 1e-6
+
+
+def _floats3(x, name):
+    """One sample's triple as floats, checked as :func:`_as_array` checks it (same errors); None
+    when ``x`` is not a single triple (a batch: the caller takes the array path)."""
+    a = np.asarray(x, dtype=float)
+    if a.shape == (3,):
+        v = a.tolist()
+        limit = INPUT_LIMITS.get(name)
+        if all(map(math.isfinite, v)) and (limit is None or max(map(abs, v)) <= limit):
+            return v
+    _as_array(x, name)  # raises what the array path raises
+    return None
 
 
 def _as_array(x, name, shape_tail=(3,)):
@@ -555,6 +568,10 @@ class ShoulderModel:
     # -- solving ---------------------------------------------------------------------------
     def _loads(self, n, hand_load_kg, external_force, external_moment, external_point):
         hl = self.settings.hand_load_kg if hand_load_kg is None else hand_load_kg
+        if n is None and isinstance(hl, (float, int)) and not isinstance(hl, bool) and math.isfinite(hl) \
+                and 0.0 <= hl <= INPUT_LIMITS["hand_load_kg"] and external_force is None and external_moment is None \
+                and external_point is None:  # one sample with the default loads: nothing else to check
+            return float(hl), None, None, self.default_external_point
         hl = np.broadcast_to(np.asarray(hl, dtype=float), (n,)) if n is not None else np.asarray(hl, dtype=float)
         if not np.all(np.isfinite(hl)) or np.any(hl < 0) or np.any(hl > INPUT_LIMITS["hand_load_kg"]):
             raise ValueError(f"hand_load_kg must be finite, >= 0 and <= {INPUT_LIMITS['hand_load_kg']:g}, got {hl.tolist() if hl.size < 8 else '...'}")
@@ -576,6 +593,17 @@ class ShoulderModel:
         The stability state is the instantaneous one (threshold only); streams add hysteresis.
         ``solver_state``: a :meth:`new_state` carried across calls (None: a new one for this call).
         """
+        t0 = time.perf_counter()
+        one = _floats3(q, "q"), _floats3(qdot, "qdot"), _floats3(qddot, "qddot")
+        if None not in one:  # one sample: the float path the streams use
+            st = _call_state(self) if solver_state is None else solver_state
+            ef = _elbow(elbow_flexion)
+            hl, F, M, p = self._loads(None, hand_load_kg, external_force, external_moment, external_point)
+            if external_point is None and ef:
+                p = self._elbow_rows(st, ef)[1]
+            w, a = yxy_rates_rows(*one)
+            return self._solve_rows(st, solver_state is None, t0, yxy_matrix_rows(*one[0]), w, a, one[0], float(hl),
+                                    F, M, p, ef)
         q = _as_array(q, "q")
         state = ArmState.from_humerothoracic(q, _as_array(qdot, "qdot"), _as_array(qddot, "qddot"),
                                              self.anatomy.R_thorax_scapula_rest, self.rhythm)
@@ -634,17 +662,22 @@ class ShoulderModel:
         st = _call_state(self) if solver_state is None else solver_state
         ef = None if elbow_flexion is None else _elbow(elbow_flexion)
         R = rows(R_thorax_humerus, False)
-        w = mtv(R, tuple(omega_thorax))
-        a = mtv(R, tuple(alpha_thorax))
         if external_point is None:
             p = self.default_external_point if not ef else self._elbow_rows(st, ef)[1]
         else:
             p = external_point
-        res = self._kernel(st, FLOAT, R, None, w, a, np.asarray(angles, float), float(hand_load_kg),
-                           None if external_force is None else tuple(float(x) for x in external_force),
-                           None if external_moment is None else tuple(float(x) for x in external_moment),
+        return self._solve_rows(st, solver_state is None, t0, R, mtv(R, tuple(omega_thorax)),
+                                mtv(R, tuple(alpha_thorax)), angles, float(hand_load_kg), external_force,
+                                external_moment, p, ef)
+
+    def _solve_rows(self, st, own_state, t0, R, w, a, angles, hl, F, M, p, ef) -> Result:
+        """One sample through the float kernel: R_thorax_humerus as rows, the arm's angular velocity
+        and acceleration in the humerus frame, the rhythm applied by the kernel."""
+        res = self._kernel(st, FLOAT, R, None, w, a, np.asarray(angles, float), hl,
+                           None if F is None else tuple(float(x) for x in F),
+                           None if M is None else tuple(float(x) for x in M),
                            tuple(float(x) for x in p), ef)
-        if solver_state is None:
+        if own_state:
             _release_state(self, st)
         res.compute_time = np.float64(time.perf_counter() - t0)
         return res

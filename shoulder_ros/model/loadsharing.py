@@ -196,9 +196,9 @@ class LoadSharingSolver:
         return LoadSharingResult(np.array(x), status, r, 0)
 
     def _refine(self, A, D, a, tol=1e-7, max_iter=12):
-        """Exact optimum near OSQP's solution ``a``: a short active-set search from its active set.
+        """Exact optimum near ``a`` (OSQP's solution, or the closed form): a short active-set search.
 
-        The bounds OSQP leaves active (within ``tol``) start the search; each step solves the
+        The bounds ``a`` meets or violates (within ``tol``) start the search; each step solves the
         equality-constrained problem on the free variables exactly and moves the most violating
         variable into or out of the active set, until the KKT conditions hold. Returns None when
         no exact optimum is found within ``max_iter`` steps (the caller keeps OSQP's answer).
@@ -280,9 +280,9 @@ class LoadSharingSolver:
         """Normalised forces for the moment constraint ``A a = D`` (A: (3, n), D: (3,) N m).
 
         Order of attempts: the exact optimum on the active set of the previous solve; the
-        closed form; the exact optimum on the active set the closed form suggests (each
-        accepted only if it passes the KKT test, so the result is the unique optimum either
-        way, whatever the history); the feasibility
+        closed form; the exact optimum on the active set the closed form suggests; the exact
+        active-set search from there (:meth:`_refine`; each accepted only if it passes the KKT
+        test, so the result is the unique optimum either way, whatever the history); the feasibility
         stage (least residual over the box, DAQP); OSQP on the bounded QP when feasible; the
         best effort otherwise. ``A`` may be an array or three lists (rows). ``qp_solves``
         counts the QP solver calls (OSQP or DAQP) used for this sample.
@@ -301,13 +301,20 @@ class LoadSharingSolver:
         if a is not None and min(a) >= 0.0 and max(a) <= 1.0:
             self._active = ((), ())
             return LoadSharingResult(np.array(a), SolveStatus.CLOSED_FORM, _resid(Ar, a, Dl), 0)
+        A = np.array(Ar)
+        D = np.array(Dl)
         if a is not None:
             found = self._try_active_set(Ar, Dl, tuple(j for j, x in enumerate(a) if x < 0.0),
                                          tuple(j for j, x in enumerate(a) if x > 1.0))
             if found is not None:
                 return found
-        A = np.array(Ar)
-        D = np.array(Dl)
+            # the exact active-set search from the bounds the closed form violates (no QP solver;
+            # KKT-checked, so the unique optimum): what a cold start, e.g. a one-shot solve, needs
+            refined = self._refine(A, D, np.array(a))
+            if refined is not None:
+                r = _resid(Ar, refined.tolist(), Dl)
+                if r <= tol:
+                    return LoadSharingResult(refined, SolveStatus.BOUNDED, r, 0)
         # Feasibility: the least residual over the box (zero when D can be balanced).
         p = self._project(A, D)
         solves = 1

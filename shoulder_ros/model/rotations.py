@@ -275,6 +275,29 @@ def yxy_matrix_rows(phi, theta, psi):
             (-sf * cp - cf * ct * sp, -cf * st, -sf * sp + cf * ct * cp))
 
 
+def yxy_rates_rows(q, qdot, qddot):
+    """(omega, alpha) as float triples (distal frame) from YXY angles, rates and accelerations.
+
+    The one-sample form of :func:`angular_velocity_from_yxy` and
+    :func:`angular_acceleration_from_yxy`: omega = E qdot, alpha = E qddot + dE/dt qdot, with
+    the columns of :func:`partial_velocities` and :func:`partial_velocities_rate`.
+    """
+    _, theta, psi = q
+    d0, d1, d2 = qdot
+    dd0, dd1, dd2 = qddot
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    e_phi = (-sp * st, ct, cp * st)  # e_theta = (-cp, 0, -sp), e_psi = (0, 1, 0)
+    w = (e_phi[0] * d0 - cp * d1, e_phi[1] * d0 + d2, e_phi[2] * d0 - sp * d1)
+    td, pd = d1, d2
+    r_phi = (-cp * pd * st - sp * ct * td, -st * td, -sp * pd * st + cp * ct * td)  # d(e_phi)/dt
+    r_theta = (sp * pd, -cp * pd)  # d(e_theta)/dt, x and z (y is 0)
+    a = (e_phi[0] * dd0 - cp * dd1 + r_phi[0] * d0 + r_theta[0] * d1,
+         e_phi[1] * dd0 + dd2 + r_phi[1] * d0,
+         e_phi[2] * dd0 - sp * dd1 + r_phi[2] * d0 + r_theta[1] * d1)
+    return w, a
+
+
 def yxz_rows(a, b, c, m):
     """Rows of ``Ry(a) Rx(b) Rz(c)`` (floats or arrays, backend ``m``)."""
     ca, sa = m.cos(a), m.sin(a)
