@@ -96,9 +96,22 @@ def bench_core(n: int = 20000, rate_hz: float = 1000.0, *, motion=None, **settin
     # the region solves happen only for samples whose paper solution lies outside the region
     region = percentiles(rg)
     region["per_sample_mean"] = float(rg.sum() / max(int(ok.sum()), 1))
+    # a user's own loop over the public one-shot solve (no solver state carried) on the same
+    # samples, with the angle rates and accelerations of the motion (central differences)
+    qa = np.asarray(q, dtype=float)
+    qd = np.gradient(qa, t, axis=0)
+    qdd = np.gradient(qd, t, axis=0)
+    m_solve = min(n, 5000)
+    one_shot = np.empty(m_solve)
+    for k in range(m_solve):
+        t0 = time.perf_counter()
+        model.solve(qa[k], qd[k], qdd[k])
+        one_shot[k] = time.perf_counter() - t0
+    solve = percentiles(one_shot)
+    solve["over_process_median"] = solve["median"] / float(np.median(process[ok][:m_solve]))
     return {"samples": n, "rejected": rejected, "settings": settings, "process": percentiles(process[ok]),
             "compute": percentiles(compute[ok]), "load_sharing": percentiles(ls), "region": region,
-            "shares": shares}
+            "shares": shares, "solve": solve}
 
 
 def bench_modes(n: int = 20000, rate_hz: float = 1000.0, modes=None) -> dict:
@@ -189,6 +202,11 @@ def report_lines(results: dict) -> list[str]:
             out.append(f"  {'':28s} found by: closed form {sh['closed_form']:.1%}, exact active set without QP "
                        f"{sh['active_set_no_qp']:.1%}, QP solver {sh['qp_solver_paper']:.1%} (paper solve), "
                        f"{sh['qp_solver_any']:.1%} (any solve); best effort {sh['best_effort']:.1%}")
+            if "solve" in r:
+                sv = r["solve"]
+                out.append(f"  {'':28s} model.solve(q, qdot, qddot) one-shot median {us(sv['median'])}  "
+                           f"p99 {us(sv['p99'])}: {sv['over_process_median']:.2f}x the stream's process median "
+                           f"(first {sv['n']} samples)")
     o = results.get("outputs")
     if o:
         line = (f"[outputs] per sample: dictionaries {us(o['dicts']['median'])}, CDR bytes {us(o['cdr']['median'])} "
