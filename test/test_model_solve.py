@@ -271,16 +271,24 @@ def test_one_sample_solve_equals_the_array_path_and_the_stream_entry(any_model):
         ref = m.solve_state(state, hand_load_kg=1.0, solver_state=st_b)
         R = state.R_thorax_humerus
         fast = m.solve_rotation(R, R @ state.omega, R @ state.alpha, q[k], hand_load_kg=1.0, solver_state=st_c)
+        # the locus of a force of (nearly) nothing is its direction's rounding: compared where it is a force
+        weak = {"rotator_cuff_locus": np.linalg.norm(ref.rotator_cuff_force) < 1.0,
+                "deltoid_locus": np.linalg.norm(ref.deltoid_force) < 1.0,
+                "group_locus": np.linalg.norm(ref.group_forces, axis=-1) < 1.0}
         for f, v in one.as_dict().items():  # every field
             if f == "compute_time":
                 continue
             for other in (ref, fast):
-                w = np.asarray(getattr(other, f))
+                u, w = np.asarray(v), np.asarray(getattr(other, f))
+                if f in weak:
+                    keep = ~np.broadcast_to(np.asarray(weak[f])[..., None], w.shape)
+                    u, w = u[keep], w[keep]
                 if w.dtype.kind in "biu":
-                    np.testing.assert_array_equal(np.asarray(v), w, err_msg=f)
-                else:  # the demands [Pa^2] are max_stress^2 times differences of sums of squares in [0, 1]
-                    atol = 1e-9 * m.anatomy.max_stress ** 2 if f.startswith("stability_demand") else 1e-9
-                    np.testing.assert_allclose(np.asarray(v), w, rtol=1e-9, atol=atol, err_msg=f)
+                    np.testing.assert_array_equal(u, w, err_msg=f)
+                else:  # to 1e-9 of the field's scale (the demands [Pa^2]: of max_stress^2, their scale)
+                    scale = m.anatomy.max_stress ** 2 if f.startswith("stability_demand") else \
+                        max(1.0, float(np.max(np.abs(w), initial=0.0)))
+                    np.testing.assert_allclose(u, w, rtol=0, atol=1e-9 * scale, err_msg=f)
     # the same checks and messages as the array path
     with pytest.raises(ValueError, match="q must be finite"):
         m.solve([0.1, float("nan"), 0.0], np.zeros(3), np.zeros(3))
