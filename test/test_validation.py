@@ -258,10 +258,24 @@ def test_figures_do_not_touch_pyplot_state():
 
 
 # -- the write-up ------------------------------------------------------------------------------------
-def test_validation_page_is_up_to_date():
+@pytest.fixture(scope="module")
+def validate_runs(tmp_path_factory):
+    """tools/validate.py --check on the real page and on a stale copy, the two at once (about 30 s each)."""
+    stale = tmp_path_factory.mktemp("stale_docs")
+    (stale / "validation.md").write_text("# stale\n", encoding="utf-8")
+    procs = {name: subprocess.Popen([sys.executable, str(REPO / "tools" / "validate.py"), "--check", *extra],
+                                    env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for name, extra in (("page", []), ("stale", ["--docs", str(stale)]))}
+    out = {}
+    for name, p in procs.items():
+        stdout, stderr = p.communicate(timeout=600)
+        out[name] = subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr)
+    return out
+
+
+def test_validation_page_is_up_to_date(validate_runs):
     """docs/validation.md holds the numbers a new computation gives (tools/validate.py --check)."""
-    result = subprocess.run([sys.executable, str(REPO / "tools" / "validate.py"), "--check"], env=child_env(),
-                            capture_output=True, text=True, timeout=600)
+    result = validate_runs["page"]
     assert result.returncode == 0, result.stdout + result.stderr
 
 
@@ -275,9 +289,7 @@ def test_committed_figures_exist():
         assert f"(figures/{name})" in page and name in FIGURE_CAPTIONS
 
 
-def test_validate_check_detects_a_stale_page(tmp_path):
-    (tmp_path / "validation.md").write_text("# stale\n", encoding="utf-8")
-    result = subprocess.run([sys.executable, str(REPO / "tools" / "validate.py"), "--check", "--docs", str(tmp_path)],
-                            env=child_env(), capture_output=True, text=True, timeout=600)
+def test_validate_check_detects_a_stale_page(validate_runs):
+    result = validate_runs["stale"]
     assert result.returncode == 1
     assert "differs from a new computation" in result.stderr
