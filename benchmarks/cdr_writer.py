@@ -20,8 +20,9 @@ alternating (compiled, rosbags, compiled, rosbags, ...):
   path), wall time and the CPU time of this process, the switch changed with
   ``codec.use_compiled`` between runs. ``compiled``: the generated writer; ``rosbags``: rosbags'
   message objects and serialiser for every message. The batch path writes its per-sample
-  messages through ``bag/columns.py`` (templates learnt once per run, one check per chunk): the
-  writer only touches its markers, diagnostics and those templates.
+  messages through ``bag/columns.py`` (templates learnt once per run from serialised probes):
+  there the writer serialises only the markers, the diagnostics, those probes and the first
+  sample of each chunk (the byte-for-byte check of the encoder).
 
 Medians over the repeats of each setting are printed with the CPU's name and the load average.
 """
