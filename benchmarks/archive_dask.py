@@ -99,8 +99,8 @@ def main(argv=None) -> int:
     p.add_argument("--tiny-bags", type=int, default=24, help="bags of the per-bag overhead archive (default 24)")
     p.add_argument("--tiny-samples", type=int, default=10, help="samples per tiny bag (default 10)")
     p.add_argument("--repeat", type=int, default=3, help="interleaved rounds, the fastest kept (default 3)")
-    p.add_argument("--batch", action="store_true",
-                   help="process with the chunked batch path (ProcessOptions.batch), where this version has it")
+    p.add_argument("--per-sample", action="store_true",
+                   help="process sample by sample (ProcessOptions(batch=False)); default: in chunks, as bag process")
     p.add_argument("--workdir", type=Path, default=None, help="folder of the bags (default: a temporary one)")
     p.add_argument("--json", type=Path, default=None, help="also write the figures as JSON")
     a = p.parse_args(argv)
@@ -110,12 +110,12 @@ def main(argv=None) -> int:
                 "--tiny-samples at least 2")
     from shoulder_ros.bag.process import ProcessOptions
 
-    options = ProcessOptions(batch=True) if a.batch else ProcessOptions()
+    options = ProcessOptions(batch=not a.per_sample)
     work = Path(tempfile.mkdtemp(prefix="archive-bench-")) if a.workdir is None else a.workdir
     work.mkdir(parents=True, exist_ok=True)
     res = {"machine": {"cpu": cpu_name(), "cpus": os.cpu_count(), "python": platform.python_version(),
                        "load_average_start": list(os.getloadavg())},
-           "archive": {"bags": a.bags, "seconds": a.seconds, "rate_hz": a.rate, "batch": a.batch}}
+           "archive": {"bags": a.bags, "seconds": a.seconds, "rate_hz": a.rate, "batch": not a.per_sample}}
     try:
         archive = work / "archive"
         n = write_archive(archive, a.bags, a.seconds, a.rate)
@@ -163,7 +163,7 @@ def main(argv=None) -> int:
     print(f"machine: {res['machine']['cpu']}, {res['machine']['cpus']} CPUs, Python {res['machine']['python']}, "
           f"load average {res['machine']['load_average_start'][0]:.2f} -> {res['machine']['load_average_end'][0]:.2f}")
     print(f"archive: {a.bags} bags x {a.seconds:g} s at {a.rate:g} Hz = {n} samples"
-          f"{' (batch path)' if a.batch else ''}; {res['archive']['input_bytes_per_sample']:.0f} B/sample in, "
+          f"{' (per sample)' if a.per_sample else ' (in chunks)'}; {res['archive']['input_bytes_per_sample']:.0f} B/sample in, "
           f"{res['archive']['output_bytes_per_sample']:.0f} B/sample out")
     print(f"fastest of {a.repeat} interleaved rounds")
     print(f"serial            {s['seconds']:8.2f} s  {s['samples_per_s']:8.0f} samples/s")
