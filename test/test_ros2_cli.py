@@ -292,7 +292,13 @@ def test_ros2_launch_with_its_arguments_and_ctrl_c(workspace, executor, ros_cont
         executor.add_node(probe)
         inputs = []
         probe.create_subscription(JointState, remapped, inputs.append, qos(1000))
-        assert spin_until(executor, lambda: col.all_have(20) and len(inputs) > 20, 90.0), launch.log()
+
+        def processed_inputs():  # estimates of samples this probe saw too (it may subscribe after the node starts)
+            seen = {stamp_of(m) for m in inputs}
+            return sum(stamp_of(m) in seen for m in col.msgs[outputs.STABILITY_TOPIC])
+
+        assert spin_until(executor, lambda: col.all_have(20) and len(inputs) > 20 and processed_inputs() >= 10,
+                          90.0), launch.log()
         # the motion source's samples on the remapped topic are what the node processed
         by_stamp = {stamp_of(m): m for m in inputs}
         est = col.msgs[outputs.STABILITY_TOPIC]
