@@ -568,13 +568,16 @@ class ShoulderModel:
     # -- solving ---------------------------------------------------------------------------
     def _loads(self, n, hand_load_kg, external_force, external_moment, external_point):
         hl = self.settings.hand_load_kg if hand_load_kg is None else hand_load_kg
-        if n is None and isinstance(hl, (float, int)) and not isinstance(hl, bool) and math.isfinite(hl) \
-                and 0.0 <= hl <= INPUT_LIMITS["hand_load_kg"] and external_force is None and external_moment is None \
-                and external_point is None:  # one sample with the default loads: nothing else to check
-            return float(hl), None, None, self.default_external_point
-        hl = np.broadcast_to(np.asarray(hl, dtype=float), (n,)) if n is not None else np.asarray(hl, dtype=float)
-        if not np.all(np.isfinite(hl)) or np.any(hl < 0) or np.any(hl > INPUT_LIMITS["hand_load_kg"]):
-            raise ValueError(f"hand_load_kg must be finite, >= 0 and <= {INPUT_LIMITS['hand_load_kg']:g}, got {hl.tolist() if hl.size < 8 else '...'}")
+        limit = INPUT_LIMITS["hand_load_kg"]
+        if n is None and isinstance(hl, (float, int)) and not isinstance(hl, bool):  # one number: checked in floats
+            hl = float(hl)
+            ok, shown = math.isfinite(hl) and 0.0 <= hl <= limit, hl
+        else:
+            hl = np.broadcast_to(np.asarray(hl, dtype=float), (n,)) if n is not None else np.asarray(hl, dtype=float)
+            ok = np.all(np.isfinite(hl)) and not np.any(hl < 0) and not np.any(hl > limit)
+            shown = hl.tolist() if hl.size < 8 else '...'
+        if not ok:
+            raise ValueError(f"hand_load_kg must be finite, >= 0 and <= {limit:g}, got {shown}")
         F = None if external_force is None else _as_array(external_force, "external_force")
         M = None if external_moment is None else _as_array(external_moment, "external_moment")
         p = self.default_external_point if external_point is None else _as_array(external_point, "external_point")
