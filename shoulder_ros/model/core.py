@@ -1113,7 +1113,6 @@ class ShoulderModel:
     def _capacity_setup(self, n):
         """The capacity problem (see :meth:`_capacity`): constants here, the arrays written per sample are the state's copies."""
         bsa_a = math.tan(self._bsa["anterior"])
-        self._cap_tan = bsa_a
         nv = n + 1
         self._cap_H = np.diag(np.r_[np.full(n, CAPACITY_EPS), 1.0])
         self._cap_f = np.zeros(nv)
@@ -1123,39 +1122,26 @@ class ShoulderModel:
         self._cap_bu = np.r_[np.full(n, 1e30), CAPACITY_MAX, np.zeros(3), np.zeros(n), 1e30, 1e30]
         self._cap_bl = np.r_[np.zeros(n), 0.0, np.zeros(3), np.full(n, -1e30), 0.0, 0.0]
         self._cap_sense = np.r_[np.zeros(nv), np.full(3, 5), np.zeros(n + 2)].astype(np.int32)
+        # the anterior-limit and compression rows, per body weight: K C (muscles) and f0 K' + k0 (bounds)
+        bw = self._body_weight
+        self._cap_rows = np.array([[-1.0, 0.0, -bsa_a], [0.0, 0.0, -1.0]]) / bw
+        self._cap_bounds = np.array([[1.0, 0.0], [0.0, 0.0], [bsa_a, 1.0]]) / bw
+        self._cap_bounds0 = np.array([0.0, self._min_compression / bw])
 
     def _capacity_many(self, st, A, D, C, f0g, fibres=None):
         """:meth:`_capacity` for N samples at once: A, C (N, 3, n), D, f0g (N, 3), fibres (N, n) each.
 
-        The same problem sample by sample, its rows and bounds built for all samples with array
+        The same problem sample by sample, its rows and bounds written for all samples with array
         operations; only the DAQP solves run one after the other. Returns (fraction (N,),
         feasible (N,), solves (N,)).
         """
-        N, _, n = A.shape
-        if fibres is not None:
-            fa, fp = fibres
-            D = D - np.einsum("nij,nj->ni", A, fp)
-            f0g = f0g + np.einsum("nij,nj->ni", C, fp)
-            A, C = A * fa[:, None, :], C * fa[:, None, :]
-        bw, t = self._body_weight, self._cap_tan
+        N = A.shape[0]
         Ac = np.empty((N,) + self._cap_A.shape)
-        Ac[:] = self._cap_A
-        Ac[:, :3, :n] = A
-        Ac[:, 3 + n, :n] = (-t * C[:, 2] - C[:, 0]) / bw
-        Ac[:, 4 + n, :n] = -C[:, 2] / bw
         bu = np.empty((N,) + self._cap_bu.shape)
         bl = np.empty((N,) + self._cap_bl.shape)
-        bu[:], bl[:] = self._cap_bu, self._cap_bl
-        bu[:, n + 1:n + 4] = D
-        bl[:, n + 1:n + 4] = D
-        bl[:, 2 * n + 4] = (f0g[:, 0] + t * f0g[:, 2]) / bw
-        bl[:, 2 * n + 5] = (f0g[:, 2] + self._min_compression) / bw
-        frac = np.full(N, CAPACITY_MAX)
-        solve, H, f, sense = st.region._daqp.solve, self._cap_H, self._cap_f, self._cap_sense
-        for k in range(N):
-            x, _, flag, _ = solve(H, f, Ac[k], bu[k], bl[k], sense)
-            if flag == 1 and math.isfinite(x[n]):
-                frac[k] = min(max(float(x[n]), 0.0), CAPACITY_MAX)
+        Ac[:], bu[:], bl[:] = self._cap_A, self._cap_bu, self._cap_bl
+        self._capacity_fill(Ac, bu, bl, A, D, C, f0g, fibres)
+        frac = np.array([self._capacity_solve(st, Ac[k], bu[k], bl[k]) for k in range(N)])
         return frac, frac <= 1.0, np.ones(N, dtype=np.int64)
 
     def _capacity(self, st, A, D, C, f0g, fibres=None):
@@ -1174,26 +1160,35 @@ class ShoulderModel:
         DAQP; s is clipped at CAPACITY_MAX, which is also the answer when no forces at all can
         do it.
         """
-        n = len(self.muscle_names)
+        A, D = np.asarray(A, dtype=float), np.asarray(D, dtype=float)
+        C, f0g = np.asarray(C, dtype=float), np.asarray(f0g, dtype=float)
+        self._capacity_fill(st.cap_A, st.cap_bu, st.cap_bl, A, D, C, f0g, fibres)
+        s = self._capacity_solve(st, st.cap_A, st.cap_bu, st.cap_bl)
+        return s, s <= 1.0, 1
+
+    def _capacity_fill(self, Ac, bu, bl, A, D, C, f0g, fibres):
+        """Write the sample-dependent rows and bounds of the capacity problem into ``Ac``, ``bu``,
+        ``bl``: one sample (A, C (3, n), D, f0g (3,)) or many (a leading sample axis on all,
+        fibres included); the rest of the arrays is the set-up's (:meth:`_capacity_setup`)."""
+        n = A.shape[-1]
         if fibres is not None:
             fa, fp = fibres
-            A, C = np.asarray(A, dtype=float), np.asarray(C, dtype=float)
-            D, f0g = np.asarray(D, dtype=float) - A @ fp, np.asarray(f0g, dtype=float) + C @ fp
-            A, C = A * fa, C * fa
-        bw = self._body_weight
-        Ac = st.cap_A
-        Ac[:3, :n] = A
-        t = self._cap_tan
+            D = D - (A @ fp[..., None])[..., 0]
+            f0g = f0g + (C @ fp[..., None])[..., 0]
+            A, C = A * fa[..., None, :], C * fa[..., None, :]
+        Ac[..., :3, :n] = A
         # anterior limit: (-t C_z - C_x) a >= f0_x + t f0_z ; compression: -C_z a >= f0_z + min
-        Ac[3 + n, :n] = (-t * C[2] - C[0]) / bw
-        Ac[4 + n, :n] = -C[2] / bw
-        bl, bu = st.cap_bl, st.cap_bu
-        bu[n + 1:n + 4] = D
-        bl[n + 1:n + 4] = D
-        bl[2 * n + 4] = (f0g[0] + t * f0g[2]) / bw
-        bl[2 * n + 5] = (f0g[2] + self._min_compression) / bw
+        # (per body weight; t = tan of the anterior balance stability angle)
+        Ac[..., 3 + n:5 + n, :n] = self._cap_rows @ C
+        bu[..., n + 1:n + 4] = D
+        bl[..., n + 1:n + 4] = D
+        bl[..., 2 * n + 4:2 * n + 6] = f0g @ self._cap_bounds + self._cap_bounds0
+
+    def _capacity_solve(self, st, Ac, bu, bl) -> float:
+        """The capacity used of one filled problem (DAQP): s clipped to [0, CAPACITY_MAX], which is
+        also the answer when no forces can do it."""
+        n = Ac.shape[-1] - 1
         x, _, flag, _ = st.region._daqp.solve(self._cap_H, self._cap_f, Ac, bu, bl, self._cap_sense)
         if flag == 1 and math.isfinite(x[n]):
-            s = min(max(float(x[n]), 0.0), CAPACITY_MAX)
-            return s, s <= 1.0, 1
-        return CAPACITY_MAX, False, 1
+            return min(max(float(x[n]), 0.0), CAPACITY_MAX)
+        return CAPACITY_MAX
