@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 from _common import finish, load_average, machine, ms
-from live_latency import PROGRAM, _child_env, _live_run, _log_tail, _Receiver, _stop
+from live_latency import PROGRAM, _child_env, _live_run, _log_tail, _Receiver, _restore_env, _stop, _use_domain
 
 from shoulder_ros.motions import varied_motion
 
@@ -73,9 +73,7 @@ def bench_node(rate_hz: float = 1000.0, duration_s: float = 10.0, repeat: int = 
         domain_id = 102 + (os.getpid() + 37) % 100  # away from the test sessions' 1..101
     env = _child_env(domain_id)
     work = Path(tempfile.mkdtemp(prefix="shoulder_bench_cdr_node_"))
-    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    saved = _use_domain(domain_id)
     context = Context()
     rclpy.init(context=context)
     out = {"rate_hz": rate_hz, "duration_s": duration_s, "repeat": repeat, "domain_id": domain_id,
@@ -121,11 +119,7 @@ def bench_node(rate_hz: float = 1000.0, duration_s: float = 10.0, repeat: int = 
                             "latency_median_s": r["latency"]["median"]}
     finally:
         context.try_shutdown()
-        for key, v in saved.items():
-            if v is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = v
+        _restore_env(saved)
         shutil.rmtree(work, ignore_errors=True)
     out["load_after"] = load_average()
     med = {s: _median([r for r in out["runs"] if r["setting"] == s], "cpu_per_processed_s") for s in SETTINGS}

@@ -59,6 +59,24 @@ def _child_env(domain_id: int) -> dict:
     return child_env(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
 
 
+def _use_domain(domain_id: int) -> dict:
+    """This process's ROS domain set to ``domain_id`` (localhost discovery), as for the children of
+    :func:`_child_env`; returns the previous values, for :func:`_restore_env`."""
+    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return saved
+
+
+def _restore_env(saved: dict) -> None:
+    """Put back the environment values of :func:`_use_domain` (unset where they were unset)."""
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
 def _cpu_seconds(pid: int):
     """User + system CPU time [s] of a process so far (Linux /proc), or None."""
     try:
@@ -261,9 +279,7 @@ def bench_live(rates=LIVE_RATES, duration_s: float = 10.0, *, search=LIVE_SEARCH
     env = _child_env(domain_id)
     own = workdir is None
     work = Path(tempfile.mkdtemp(prefix="shoulder_bench_live_") if own else workdir)
-    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    saved = _use_domain(domain_id)
     context = Context()
     rclpy.init(context=context)
     result = {"domain_id": domain_id, "duration_s": duration_s, "node_args": list(node_args), "runs": [],
@@ -312,11 +328,7 @@ def bench_live(rates=LIVE_RATES, duration_s: float = 10.0, *, search=LIVE_SEARCH
                 log.close()
     finally:
         context.try_shutdown()
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+        _restore_env(saved)
         if own:
             shutil.rmtree(work, ignore_errors=True)
     result["load_after"] = load_average()
