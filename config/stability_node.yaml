@@ -14,6 +14,14 @@
     elbow_joint_name: ""             # JointState name of the elbow flexion [rad]; empty: elbow extended
     queue_depth: 2000                # best-effort joint_states history: 2 s of a 1 kHz stream
     frame_id: glenoid                # frame of every output
+    output_topics:                   # per-sample topics published ([]: only markers and diagnostics)
+      - glenohumeral/contact_force
+      - glenohumeral/rotator_cuff_force
+      - glenohumeral/deltoid_force
+      - muscle_forces
+      - glenohumeral/muscle_forces
+      - anterior_instability
+      - stability
     wrench_frame_id: humerus         # interaction_wrench in the humerus frame
     wrench_sensor_frame: ""          # a force sensor's frame also accepted (empty: none), transformed with:
     wrench_sensor_translation: [0.0, 0.0, 0.0]       # sensor origin in the humerus frame [m]

@@ -42,6 +42,7 @@ __all__ = [
     "DIAGNOSTICS_TOPIC",
     "stamp_dict",
     "sample_messages",
+    "anterior_instability",
     "stability_estimate",
     "marker_array",
     "diagnostic_array",
@@ -165,7 +166,7 @@ def stability_estimate(out, header: dict, mode: str = "paper", model=None, stabi
     return {
         "header": header,
         "state": state,
-        "anterior_instability": bool(state == StabilityState.UNSTABLE and bool(r.valid)),
+        "anterior_instability": anterior_instability(r),
         "valid": bool(r.valid),
         "humerothoracic_angles": [float(x) for x in r.humerothoracic],
         "glenohumeral_angles": [float(x) for x in r.glenohumeral],
@@ -215,29 +216,46 @@ def muscle_forces_named(out, header: dict, model=None) -> dict:
                         for i, n in enumerate(names.muscles)]}
 
 
-def sample_messages(out, frame_id: str = "glenoid", mode: str = "paper", model=None) -> list:
-    """[(topic, type, fields)] for every per-sample output topic, stamped with the input's stamp.
+def anterior_instability(result) -> bool:
+    """The ``anterior_instability`` flag of a result: the state is unstable and the estimate valid."""
+    return bool(int(result.state) == StabilityState.UNSTABLE and bool(result.valid))
+
+
+def sample_messages(out, frame_id: str = "glenoid", mode: str = "paper", model=None, topics=None) -> list:
+    """[(topic, type, fields)] for the per-sample output topics, stamped with the input's stamp.
 
     ``model``: the model that produced ``out`` (names of its muscles and groups, its stability
-    measure); None: the default model's names.
+    measure); None: the default model's names. ``topics``: the relative names (of :data:`TOPICS`)
+    to build, e.g. the node's ``output_topics``; None: all. The others are not built; the list
+    keeps the order of :data:`TOPICS`.
     """
     r = out.result
     names = output_names(model)
+    names.check(r)
+    want = TOPICS if topics is None else topics
     header = {"stamp": stamp_dict(out.stamp_ns), "frame_id": frame_id}
     zero = (0.0, 0.0, 0.0)
-    est = stability_estimate(out, header, mode, names if model is None else model)
+    est = stability_estimate(out, header, mode, names if model is None else model) if STABILITY_TOPIC in want else None
     n = len(names.muscles)
-    return [
-        (CONTACT_TOPIC, TOPICS[CONTACT_TOPIC], _wrench_stamped(header, r.contact_force, zero)),
-        (CUFF_TOPIC, TOPICS[CUFF_TOPIC], _wrench_stamped(header, r.rotator_cuff_force, r.rotator_cuff_moment)),
-        (DELTOID_TOPIC, TOPICS[DELTOID_TOPIC], _wrench_stamped(header, r.deltoid_force, r.deltoid_moment)),
-        (MUSCLE_TOPIC, TOPICS[MUSCLE_TOPIC], {
+    msgs = []
+    if CONTACT_TOPIC in want:
+        msgs.append((CONTACT_TOPIC, TOPICS[CONTACT_TOPIC], _wrench_stamped(header, r.contact_force, zero)))
+    if CUFF_TOPIC in want:
+        msgs.append((CUFF_TOPIC, TOPICS[CUFF_TOPIC], _wrench_stamped(header, r.rotator_cuff_force,
+                                                                     r.rotator_cuff_moment)))
+    if DELTOID_TOPIC in want:
+        msgs.append((DELTOID_TOPIC, TOPICS[DELTOID_TOPIC], _wrench_stamped(header, r.deltoid_force, r.deltoid_moment)))
+    if MUSCLE_TOPIC in want:
+        msgs.append((MUSCLE_TOPIC, TOPICS[MUSCLE_TOPIC], {
             "layout": {"dim": [{"label": names.layout_label, "size": n, "stride": n}], "data_offset": 0},
-            "data": est["muscle_forces"]}),
-        (NAMED_MUSCLE_TOPIC, TOPICS[NAMED_MUSCLE_TOPIC], muscle_forces_named(out, header, names)),
-        (FLAG_TOPIC, TOPICS[FLAG_TOPIC], {"data": est["anterior_instability"]}),
-        (STABILITY_TOPIC, TOPICS[STABILITY_TOPIC], est),
-    ]
+            "data": est["muscle_forces"] if est is not None else [float(x) for x in r.muscle_forces]}))
+    if NAMED_MUSCLE_TOPIC in want:
+        msgs.append((NAMED_MUSCLE_TOPIC, TOPICS[NAMED_MUSCLE_TOPIC], muscle_forces_named(out, header, names)))
+    if FLAG_TOPIC in want:
+        msgs.append((FLAG_TOPIC, TOPICS[FLAG_TOPIC], {"data": anterior_instability(r)}))
+    if est is not None:
+        msgs.append((STABILITY_TOPIC, TOPICS[STABILITY_TOPIC], est))
+    return msgs
 
 
 # -- markers -------------------------------------------------------------------------------

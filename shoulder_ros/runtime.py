@@ -24,6 +24,8 @@ decimal point (``3.0``, not ``3``) and an array of doubles as floats; :func:`che
 refuses an integer for a double in a ``bag process`` parameters file exactly as the node does.
 
 Node parameters (topics, queues, timeouts, frames) are validated here, by :func:`check_value`.
+``output_topics`` chooses the per-sample topics (:data:`shoulder_ros.outputs.TOPICS`, relative
+names) that the node publishes and ``bag process`` writes; the others are not built at all.
 
 ``lock_stability_settings`` (read-only, so only a parameters file or ``-p`` at start can set it)
 makes the warning settings :data:`LOCKABLE` (``threshold_deg``, ``hysteresis_deg``) read-only
@@ -43,14 +45,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .model.config import BOUNDS, PRESETS
+from .outputs import TOPICS as OUTPUT_TOPICS
 from .model.stream import DEFAULT_JOINT_NAMES, sensor_transform
 from .model.validation import ConfigError, as_float, as_vector, quote, read_yaml
 
 __all__ = ['ParamSpec', 'PARAMS', 'PARAMS_BY_NAME', 'NODE_NAME', 'MODEL_SETTING_PARAMS', 'LOCK_PARAM', 'LOCKABLE',
-           'check_value', 'is_read_only', 'node_parameters_from_file', 'model_from_parameters',
-           'stream_from_parameters', 'sensor_parameters', 'check_parameters', 'check_type', 'ROS_OWN_PARAMETERS',
-           'TYPES', 'model_overrides', 'undeclared', 'unknown_parameters_error', 'undeclared_change_message',
-           'MarkerSchedule', 'diagnostics_status']
+           'check_value', 'check_output_topics', 'OUTPUT_TOPICS', 'is_read_only', 'node_parameters_from_file',
+           'model_from_parameters', 'stream_from_parameters', 'sensor_parameters', 'check_parameters', 'check_type',
+           'ROS_OWN_PARAMETERS', 'TYPES', 'model_overrides', 'undeclared', 'unknown_parameters_error',
+           'undeclared_change_message', 'MarkerSchedule', 'diagnostics_status']
 
 NODE_NAME = 'stability_node'
 
@@ -126,6 +129,11 @@ PARAMS: tuple[ParamSpec, ...] = (
        'Orientation of the wrench_sensor_frame in the humerus frame, a unit quaternion x y z w '
        '(norm 1 within 0.001): a vector v_s in the sensor frame is R v_s in the humerus frame.',
        read_only=True),
+    _p('output_topics', STRING_ARRAY, list(OUTPUT_TOPICS),
+       'Per-sample topics published, by their names relative to the node namespace: any of '
+       + ', '.join(OUTPUT_TOPICS) + ' (default: all). The others are neither built nor published; '
+       'empty ([]): only glenohumeral/markers and /diagnostics. Each published topic costs CPU per '
+       'sample (docs/node.md: publishing less at high rates).', read_only=True),
     _p('diagnostics_period_s', DOUBLE, 1.0, 'Period of the /diagnostics status.', read_only=True,
        range_=(0.05, 60.0), unit='s'),
     # -- the model (mapped onto the model settings) -------------------------------------------
@@ -224,6 +232,8 @@ MODEL_SETTING_PARAMS = tuple(p.name for p in PARAMS if p.setting)
 #: the node parameter that locks the warning settings, and the parameters it makes read-only
 LOCK_PARAM = 'lock_stability_settings'
 LOCKABLE = ('threshold_deg', 'hysteresis_deg')
+#: array parameters that may be empty (an empty ``output_topics``: no per-sample topic)
+EMPTY_ARRAY_OK = ('output_topics',)
 #: a wrench_point farther than this from the joint centre is refused [m]
 MAX_WRENCH_POINT_M = 2.0
 
@@ -233,6 +243,24 @@ def is_read_only(name: str, locked: bool) -> bool:
     return PARAMS_BY_NAME[name].read_only or (bool(locked) and name in LOCKABLE)
 
 
+def check_output_topics(value) -> list:
+    """``output_topics``: a list of distinct names of :data:`OUTPUT_TOPICS` (empty allowed); raises ConfigError."""
+    if not _is_sequence(value) or not all(isinstance(t, str) for t in value):
+        raise ConfigError(f'output_topics must be a list of topic names, got {quote(value)}')
+    topics = list(value)
+    unknown = [t for t in topics if t not in OUTPUT_TOPICS]
+    if unknown:
+        hint = (' (names relative to the node namespace, without a leading /)'
+                if any(t.lstrip('/') in OUTPUT_TOPICS for t in unknown) else '')
+        raise ConfigError(f'output_topics: unknown topic(s) {_quoted(unknown)} in {quote(topics)}{hint}; the '
+                          f'per-sample topics are {", ".join(OUTPUT_TOPICS)}')
+    repeated = [t for k, t in enumerate(topics) if t in topics[:k]]
+    if repeated:
+        raise ConfigError(f'output_topics: {_quoted(dict.fromkeys(repeated))} given more than once in '
+                          f'{quote(topics)}')
+    return topics
+
+
 def check_value(name: str, value):
     """Validate a node parameter (one without ``setting``); returns the value or raises ConfigError.
 
@@ -240,6 +268,8 @@ def check_value(name: str, value):
     """
     spec = PARAMS_BY_NAME[name]
     src = 'parameter'
+    if name == 'output_topics':
+        return check_output_topics(value)
     if name == 'joint_names':
         names = list(value)
         if len(names) != 3 or len(set(names)) != 3 or not all(isinstance(n, str) and n for n in names):
@@ -394,7 +424,7 @@ def check_type(spec: ParamSpec, value):
     if t in (DOUBLE_ARRAY, STRING_ARRAY):
         want, label = (float, 'doubles (write them with a decimal point, e.g. [0.0, -1.0, 0.0])') \
             if t == DOUBLE_ARRAY else (str, 'strings')
-        if not _is_sequence(value) or len(value) == 0 or not all(
+        if not _is_sequence(value) or (len(value) == 0 and name not in EMPTY_ARRAY_OK) or not all(
                 isinstance(v, want) and not isinstance(v, bool) for v in value):
             raise ConfigError(f'{name} must be a list of {label}, got {quote(value)}')
         return list(value)
@@ -540,7 +570,7 @@ class MarkerSchedule:
 
 def diagnostics_status(stream, header_ns: int, *, name: str, now_ns: int, last_input_ns, stale_timeout_ns: int,
                        published: int, markers_published: int, stability_on: bool = True, output_errors=None,
-                       queue_depth=None, aux_received=None, source=None) -> dict:
+                       queue_depth=None, aux_received=None, source=None, output_topics=None) -> dict:
     """The ``/diagnostics`` DiagnosticArray of ``stream`` as plain fields, as the node and ``bag process`` report it.
 
     ``header_ns``: the header stamp. ``now_ns`` and ``last_input_ns`` (None: no sample yet) are
@@ -548,13 +578,16 @@ def diagnostics_status(stream, header_ns: int, *, name: str, now_ns: int, last_i
     age, STALE (no sample for longer than ``stale_timeout_ns``) and the input rate. ``published``,
     ``markers_published``: samples and marker arrays published. The optional values are added
     when given: ``output_errors``, ``queue_depth`` and ``aux_received`` (topic -> messages
-    received, hand_load and interaction_wrench) by the node, ``source`` by ``bag process``.
+    received, hand_load and interaction_wrench) by the node, ``source`` by ``bag process``, and
+    ``output_topics`` (the per-sample topics published, relative names; ``none`` when empty) by both.
     """
     from . import outputs  # noqa: PLC0415
 
     st = stream.stats
     age_ns = None if last_input_ns is None else max(now_ns - last_input_ns, 0)
     extra = {'published_samples': published}
+    if output_topics is not None:
+        extra['output_topics'] = ', '.join(output_topics) or 'none'
     if output_errors is not None:
         extra['output_errors'] = output_errors
     extra['markers_published'] = markers_published

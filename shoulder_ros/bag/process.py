@@ -86,7 +86,8 @@ class ProcessOptions:
     started with (same types, ranges and messages): ``model_config`` or ``preset`` and the model
     settings (``body_mass_kg``, ``threshold_deg``, ...), ``joint_names``, ``elbow_joint_name``,
     ``load_timeout_s``, ``wrench_frame_id``, ``wrench_point``, ``wrench_sensor_frame`` with
-    ``wrench_sensor_translation`` and ``wrench_sensor_rotation``, ``frame_id``, ``marker_rate_hz`` (0: no markers),
+    ``wrench_sensor_translation`` and ``wrench_sensor_rotation``, ``frame_id``, ``output_topics`` (the
+    per-sample topics written; the CSV keeps every column), ``marker_rate_hz`` (0: no markers),
     ``diagnostics_period_s`` and ``stale_timeout_s``. Absent ones take the node's defaults, so
     the model and the stream are built exactly as the node builds them.
 
@@ -426,7 +427,8 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
         hand_ids = {c.id for c in hand_conns}
         wrench_ids = {c.id for c in wrench_conns}
 
-        sample_topics = [(rel, opts.output_topic(rel), typ) for rel, typ in outputs.TOPICS.items()]
+        chosen = set(opts.parameter("output_topics"))  # the node's output_topics: only those are built and written
+        sample_topics = [(rel, opts.output_topic(rel), typ) for rel, typ in outputs.TOPICS.items() if rel in chosen]
         markers_topic = opts.output_topic(outputs.MARKERS_TOPIC)
         diag_topic = opts.output_topic(outputs.DIAGNOSTICS_TOPIC)
         out_topics = {t: typ for _, t, typ in sample_topics}
@@ -469,7 +471,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                     d = diagnostics_status(stream, now_ns, name=opts.diagnostics_name, now_ns=now_ns,
                                            last_input_ns=last_joint_log, stale_timeout_ns=stale_ns,
                                            published=joint.accepted, markers_published=summary_markers[0],
-                                           source=f"bag process {inp.name}")
+                                           source=f"bag process {inp.name}", output_topics=list(abs_topic))
                     writer.write(diag_topic, now_ns, serialize(outputs.DIAGNOSTICS_TYPE, d, store))
 
                 first_rejection = {}  # reason -> detail of its first sample
@@ -485,7 +487,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                         return
                     try:
                         msgs = [(abs_topic[rel], serialize(typ, fields, store))
-                                for rel, typ, fields in outputs.sample_messages(res, frame_id, mode, model)]
+                                for rel, typ, fields in outputs.sample_messages(res, frame_id, mode, model, abs_topic)]
                         marker = None
                         if markers.due(res.stamp_ns):
                             marker = serialize(outputs.MARKERS_TYPE, outputs.marker_array(res, model.anatomy,
@@ -535,7 +537,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                                 emit(ev[2] if isinstance(ev[2], Rejection) else chunk.output(ev[2]), ev[1])
                         pending.clear()
                         return
-                    rows = [(abs_topic[rel], buf) for rel, buf in encoded]
+                    rows = [(abs_topic[rel], buf) for rel, buf in encoded if rel in abs_topic]
                     logs = []
                     for ev in pending:
                         if ev[0] == "copy":

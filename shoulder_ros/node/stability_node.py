@@ -9,7 +9,9 @@ Every ``joint_states`` sample goes through one :class:`shoulder_ros.model.stream
 Inputs: ``joint_states`` (sensor_msgs/JointState, best effort, deep KEEP_LAST queue),
 ``hand_load`` (std_msgs/Float64, kg), ``interaction_wrench`` (geometry_msgs/WrenchStamped in the
 humerus frame, or in a force sensor's frame with ``wrench_sensor_frame``; an optional elbow
-joint in ``joint_states`` with ``elbow_joint_name``). Outputs: ``glenohumeral/contact_force``, ``glenohumeral/rotator_cuff_force``,
+joint in ``joint_states`` with ``elbow_joint_name``). Outputs (the per-sample ones chosen by the
+parameter ``output_topics``, all by default; the others are neither built nor published):
+``glenohumeral/contact_force``, ``glenohumeral/rotator_cuff_force``,
 ``glenohumeral/deltoid_force``, ``muscle_forces``, ``anterior_instability``, ``stability``
 (shoulder_msgs/StabilityEstimate), ``glenohumeral/markers`` (rate limited) and ``/diagnostics``.
 Service ``~/reset`` (std_srvs/Trigger). Parameters: :mod:`shoulder_ros.node.params`;
@@ -151,10 +153,13 @@ class StabilityNode(Node):
         self._warned = set()
         self._lapsed = {'hand_load': False, 'interaction_wrench': False}
 
-        # -- outputs ------------------------------------------------------------------------
+        # -- outputs: the chosen per-sample topics only (output_topics), in the order of outputs.TOPICS
         self._pubs = {}
         self.stability_error = None
+        chosen = set(self._declared['output_topics'])
         for topic, type_name in outputs.TOPICS.items():
+            if topic not in chosen:
+                continue
             try:
                 self._pubs[topic] = self._output_publisher(message_class(type_name), topic)
             except Exception as err:  # noqa: BLE001 - only shoulder_msgs may be missing
@@ -169,7 +174,7 @@ class StabilityNode(Node):
         # per-sample messages go out as CDR bytes (the bag tools' writer, checked once against the
         # type support); a type whose check fails keeps the rclpy message path
         self._encoders = {type_name: self._encoder(type_name)
-                          for type_name in {*outputs.TOPICS.values(), outputs.MARKERS_TYPE}}
+                          for type_name in {*(outputs.TOPICS[t] for t in self._pubs), outputs.MARKERS_TYPE}}
         self._markers_pub = self._output_publisher(message_class(outputs.MARKERS_TYPE), outputs.MARKERS_TOPIC)
         self._diag_pub = self._output_publisher(message_class(outputs.DIAGNOSTICS_TYPE), outputs.DIAGNOSTICS_TOPIC)
 
@@ -203,10 +208,13 @@ class StabilityNode(Node):
             f'{s.side} shoulder, {s.body_mass_kg:g} kg, {len(self._model.muscle_names)} muscle lines '
             f'({s.muscle_set}), {s.rhythm_model} rhythm, {s.load_sharing_mode} load sharing, gravity '
             f'{list(s.gravity_direction)}, rate cut-off {s.cutoff_hz:g} Hz, unstable when {warning}, '
-            f'stability topic {"on" if self.stability_error is None else "off"}')
+            f'stability topic {"on" if self.stability_error is None else "off"}, per-sample topics: '
+            f'{", ".join(self._pubs) or "none"}')
 
     # -- parameters -------------------------------------------------------------------------
     def _declare(self, spec: ParamSpec, default):
+        if spec.name == 'output_topics' and self._empty_output_topics:
+            return self._declare_empty_string_array(spec)
         try:
             locked = is_read_only(spec.name, self._declared.get(LOCK_PARAM, False)) and not spec.read_only
             value = self.declare_parameter(spec.name, default, _descriptor(spec, locked)).value
@@ -216,6 +224,26 @@ class StabilityNode(Node):
             value = list(value)
         self._declared[spec.name] = value
         return value
+
+    def _declare_empty_string_array(self, spec: ParamSpec) -> list:
+        """Declare ``spec`` (a string array) with the empty value it was given.
+
+        ``declare_parameter`` types a value from its contents, and an empty list is a byte array
+        to rclpy (a ``-p NAME:=[]`` has no type at all): it cannot declare an empty string array.
+        The node's own declaration sets the parameter with its type given, so ``ros2 param get``
+        shows an empty string array and ``ros2 param describe`` the declared type.
+        """
+        from rcl_interfaces.msg import ParameterType  # noqa: PLC0415
+        from rclpy.parameter import Parameter  # noqa: PLC0415
+
+        descriptor = _descriptor(spec)
+        descriptor.type = ParameterType.PARAMETER_STRING_ARRAY
+        result, = self._declare_parameter_common([Parameter(spec.name, Parameter.Type.STRING_ARRAY, [])],
+                                                 {spec.name: descriptor})
+        if not result.successful:
+            raise ConfigError(f'parameter {spec.name}: {result.reason}')
+        self._declared[spec.name] = []
+        return []
 
     def _build_model(self):
         """Declare every parameter and build the model and the stream from them.
@@ -228,8 +256,11 @@ class StabilityNode(Node):
         get`` shows what is used), then ``wrench_point`` (default: the hand).
         """
         # the values given at start (-p, --params-file): the validation bag process applies too
-        given = check_parameters({name: p.value for name, p in getattr(self, '_parameter_overrides', {}).items()},
-                                 ignore=self._ros_own)
+        start_values = {name: p.value for name, p in getattr(self, '_parameter_overrides', {}).items()}
+        if 'output_topics' in start_values and start_values['output_topics'] in (None, []):
+            start_values['output_topics'] = []  # rcl reads [] as a value of no type, rclpy as a byte array
+        given = check_parameters(start_values, ignore=self._ros_own)
+        self._empty_output_topics = given.get('output_topics') == []
         for spec in PARAMS:
             if spec.setting is None and spec.default is not None and spec.name not in ('model_config', 'preset'):
                 self._declared[spec.name] = check_value(spec.name, self._declare(spec, spec.default))
@@ -406,8 +437,7 @@ class StabilityNode(Node):
         try:  # every message of the sample is built before the first is published: all or none
             messages = [(pubs[topic], encoders[type_name](fields))
                         for topic, type_name, fields in outputs.sample_messages(out, self._frame_id, self._mode,
-                                                                                self._model)
-                        if topic in pubs]
+                                                                                self._model, pubs)]
         except Exception as err:  # noqa: BLE001 - a conversion bug must not stop the node
             self._output_errors += 1
             self.get_logger().error(f'cannot build the output messages ({type(err).__name__}: {err}); '
@@ -496,7 +526,8 @@ class StabilityNode(Node):
             now_ns=time.monotonic_ns(), last_input_ns=self._last_input_ns, stale_timeout_ns=self._stale_timeout_ns,
             published=self._published, markers_published=self._markers_published,
             stability_on=self.stability_error is None, output_errors=self._output_errors,
-            queue_depth=self._declared['queue_depth'], aux_received=self._aux_received)
+            queue_depth=self._declared['queue_depth'], aux_received=self._aux_received,
+            output_topics=list(self._pubs))
 
     def _publish_diagnostics(self) -> None:
         self._diag_pub.publish(to_message(outputs.DIAGNOSTICS_TYPE, self.diagnostics_fields()))
