@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/live_latency.py                       # 250, 500, 1000 Hz, 10 s each
     .venv/bin/python benchmarks/live_latency.py --rates 1000 2000 --duration 30 --no-search
     .venv/bin/python benchmarks/live_latency.py --node-arg -p --node-arg stability_demand:=false
+    .venv/bin/python benchmarks/live_latency.py --topic-costs          # what each output topic costs at 1 kHz
 
 A publisher process sends JointState samples (a varied motion, fixed schedule), the node runs
 in its own process (python -m shoulder_ros.node.stability_node), and this process receives
@@ -12,6 +13,12 @@ from its diagnostics; ``~/reset`` clears them before each rate. After the rates,
 are tried (--search) until one is not kept up with; then a relay node that computes nothing
 gives the floor of rclpy and DDS. Everything runs in a ROS domain of its own, discovering
 only this machine. Same figures as ``shoulder-stability bench --part live``.
+
+``--topic-costs`` measures what each per-sample output topic costs (:func:`bench_topic_costs`):
+the node at one rate (1 kHz) with every topic, with only the contact force and the flag, with
+each topic switched off in turn and with none (``output_topics``), a subscriber in this process
+on every topic published, then the relay; a topic's cost is the node's CPU per sample with every
+topic minus that without it.
 
 The publisher and the relay are this file too, run as child processes
 (``python benchmarks/live_latency.py live-publisher|live-relay ...``).
@@ -47,6 +54,11 @@ PROGRAM = str(Path(__file__).resolve())
 #: keeps up works off the queue a stall of the machine leaves (that shows in the p99, not here).
 KEPT_UP_MEDIAN_S = 0.005
 CONTACT_TOPIC = "glenohumeral/contact_force"
+#: message types whose CDR starts with a std_msgs/Header: the stamp is in bytes 4 to 12
+STAMPED_TYPES = ("geometry_msgs/msg/WrenchStamped", "shoulder_msgs/msg/MuscleForces",
+                 "shoulder_msgs/msg/StabilityEstimate")
+#: messages taken per callback at most by a receiver of several topics (the queue of one topic drained)
+RECEIVER_DRAIN = 50
 #: a publish later than this [s] on its schedule is a stall of the publisher (see ``latency_undisturbed``)
 UNDISTURBED_LATE_S = 0.001
 #: samples within this time [s] after such a stall are left out of ``latency_undisturbed``
@@ -125,21 +137,34 @@ def _stop(proc: subprocess.Popen, timeout: float = 10.0):
 
 
 class _Receiver:
-    """The benchmark's own node: contact_force (raw bytes: the stamp is all it needs) and diagnostics."""
+    """The benchmark's own node: contact_force (raw bytes: the stamp is all it needs) and diagnostics.
 
-    def __init__(self, context, node_fqn: str):
+    ``topics`` ({topic: type name}, raw bytes each): the node's outputs to receive instead, as a
+    consumer of each would; the latency is measured on the first stamped one (None: none is
+    stamped), the others are counted. Each callback then takes what waits in its topic's queue
+    (at most :data:`RECEIVER_DRAIN`), so that this process keeps up with several topics at 1 kHz.
+    """
+
+    def __init__(self, context, node_fqn: str, topics=None):
         from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
-        from geometry_msgs.msg import WrenchStamped  # noqa: PLC0415
         from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
         from rclpy.node import Node  # noqa: PLC0415
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: PLC0415
         from std_srvs.srv import Trigger  # noqa: PLC0415
 
+        from shoulder_ros.node.messages import message_class  # noqa: PLC0415
+
         self.node = Node("bench_receiver", context=context)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
         self.received: list = []  # (receive time ns, stamp ns)
-        self.sub = self.node.create_subscription(WrenchStamped, CONTACT_TOPIC, self._on_contact, qos, raw=True)
+        drain = topics is not None
+        topics = {CONTACT_TOPIC: STAMPED_TYPES[0]} if topics is None else dict(topics)
+        self.latency_topic = next((t for t, ty in topics.items() if ty in STAMPED_TYPES), None)
+        self.counts = {t: 0 for t in topics}
+        self.subs = {t: self.node.create_subscription(message_class(ty), t, self._callback(t, drain), qos, raw=True)
+                     for t, ty in topics.items()}
+        self.sub = self.subs.get(self.latency_topic)
         self.diagnostics = None
         self.diag_count = 0
         self._prefix = node_fqn + ":"
@@ -149,11 +174,36 @@ class _Receiver:
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
 
-    def _on_contact(self, raw: bytes):
-        now = time.time_ns()
-        sec = int.from_bytes(raw[4:8], "little", signed=True)
-        nsec = int.from_bytes(raw[8:12], "little")
-        self.received.append((now, sec * 1_000_000_000 + nsec))
+    def _callback(self, topic: str, drain: bool):
+        stamped = topic == self.latency_topic
+
+        def take(raw: bytes):
+            self.counts[topic] += 1
+            if stamped:
+                now = time.time_ns()
+                sec = int.from_bytes(raw[4:8], "little", signed=True)
+                nsec = int.from_bytes(raw[8:12], "little")
+                self.received.append((now, sec * 1_000_000_000 + nsec))
+
+        def on_message(raw: bytes):
+            take(raw)
+            if drain:
+                sub = self.subs[topic]
+                for _ in range(RECEIVER_DRAIN - 1):
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if taken is None:
+                        break
+                    take(taken[0])
+        return on_message
+
+    def matched(self) -> bool:
+        """Every subscription has its publisher."""
+        return all(sub.get_publisher_count() >= 1 for sub in self.subs.values())
+
+    def clear(self) -> None:
+        self.received.clear()
+        self.counts = {t: 0 for t in self.counts}
 
     def _on_diag(self, msg):
         for st in msg.status:
@@ -187,17 +237,19 @@ class _Receiver:
 
 
 def _live_run(rx: _Receiver, rate_hz: float, duration_s: float, env: dict, work: Path, with_diag: bool,
-              seed: int, server_pid: int | None = None) -> dict:
-    """One run at ``rate_hz``: a publisher process, then the answers and the node's counters."""
+              seed: int, server_pid: int | None = None, namespace: str = "/") -> dict:
+    """One run at ``rate_hz``: a publisher process (its joint_states in ``namespace``), then the
+    answers and the node's counters."""
     if with_diag and not rx.call_reset():
         raise RuntimeError("the node's ~/reset service did not answer")
-    rx.received.clear()
+    rx.clear()
     cpu0 = _cpu_seconds(server_pid) if server_pid else None
     n = max(round(rate_hz * duration_s), 1)
     out = work / f"publisher_{int(rate_hz)}.json"
     with open(work / f"publisher_{int(rate_hz)}.log", "w") as log:
         pub = subprocess.Popen([sys.executable, PROGRAM, "live-publisher", "--rate-hz",
-                                repr(float(rate_hz)), "--samples", str(n), "--seed", str(seed), "--out", str(out)],
+                                repr(float(rate_hz)), "--samples", str(n), "--seed", str(seed), "--out", str(out),
+                                "--namespace", namespace],
                                env=env, stdout=log, stderr=subprocess.STDOUT)
         try:
             rx.spin_until(lambda: pub.poll() is not None, duration_s + 60.0)
@@ -208,14 +260,17 @@ def _live_run(rx: _Receiver, rate_hz: float, duration_s: float, env: dict, work:
                            + _log_tail(work / f"publisher_{int(rate_hz)}.log"))
     info = json.loads(out.read_text())
     published = info["published"]
-    # the answers still in flight: wait until all arrived or none came for a second
-    last = [len(rx.received), time.monotonic()]
+    # the answers still in flight: wait until all arrived (on every topic received) or none came for a second
+    def arrived():
+        return sum(rx.counts.values())
+
+    last = [arrived(), time.monotonic()]
 
     def settled():
-        if len(rx.received) >= published:
+        if arrived() >= published * len(rx.counts):
             return True
-        if len(rx.received) != last[0]:
-            last[0], last[1] = len(rx.received), time.monotonic()
+        if arrived() != last[0]:
+            last[0], last[1] = arrived(), time.monotonic()
         return time.monotonic() - last[1] > 1.0
 
     rx.spin_until(settled, 60.0)
@@ -241,12 +296,20 @@ def _live_run(rx: _Receiver, rate_hz: float, duration_s: float, env: dict, work:
            "publisher_late": info["late"], "achieved_rate_hz": info["achieved_rate_hz"],
            # CPU time of the node (or relay) per sample published: its share of a core at this rate
            "server_cpu_per_sample_s": None if cpu0 is None or cpu1 is None else (cpu1 - cpu0) / max(published, 1)}
+    if rx.latency_topic is None:  # nothing stamped received: the samples answered on every topic received
+        res["answered"] = min(rx.counts.values()) if rx.counts else None
+        res["dropped"] = None if res["answered"] is None else published - res["answered"]
+    if len(rx.counts) > 1 or rx.latency_topic != CONTACT_TOPIC:
+        res["latency_topic"] = rx.latency_topic
+        res["received_per_topic"] = dict(rx.counts)
+        res["dropped_any_topic"] = published - min(rx.counts.values()) if rx.counts else None
     if with_diag:
         d = rx.fresh_diagnostics() or {}
         keys = ("received", "processed", "rejected", "lost_from_stamp_gaps", "published_samples",
                 "compute_time_p50_ms", "compute_time_p99_ms", "output_errors")
         res["node"] = {k: d.get(k) for k in keys}
-    res["kept_up"] = bool(res["dropped"] == 0 and res["latency"]["median"] <= KEPT_UP_MEDIAN_S)
+    res["kept_up"] = bool(res["dropped"] == 0 and (rx.latency_topic is None
+                                                   or res["latency"]["median"] <= KEPT_UP_MEDIAN_S))
     return res
 
 
@@ -335,6 +398,165 @@ def bench_live(rates=LIVE_RATES, duration_s: float = 10.0, *, search=LIVE_SEARCH
     return result
 
 
+def topic_configurations() -> list:
+    """[(label, output_topics)] of :func:`bench_topic_costs`: every topic, the contact force and the
+    flag, each topic switched off in turn, none."""
+    from shoulder_ros.outputs import FLAG_TOPIC, TOPICS  # noqa: PLC0415
+
+    every = list(TOPICS)
+    return ([("all", every), ("contact_force + anterior_instability", [CONTACT_TOPIC, FLAG_TOPIC])]
+            + [(f"without {t}", [x for x in every if x != t]) for t in every] + [("none", [])])
+
+
+def _output_topics_arg(topics) -> str:
+    """``output_topics:=[a, b]`` for ``-p`` (``[]``: none)."""
+    return "output_topics:=[" + ", ".join(topics) + "]"
+
+
+def bench_topic_costs(rate_hz: float = 1000.0, duration_s: float = 10.0, *, rounds: int = 1, relay: bool = True,
+                      node_args=(), domain_id: int | None = None, workdir=None, configurations=None) -> dict:
+    """What each per-sample output topic costs the node at ``rate_hz``: CPU per sample, latency, losses.
+
+    For each of :func:`topic_configurations` (``rounds`` times, in the same order each round) a
+    fresh node (``output_topics`` set with ``-p``, plus ``node_args``; a namespace of its own, so
+    that the previous node's graph entries never match) and a receiver in this process that
+    subscribes to every topic the node publishes (raw bytes, reliable, as a consumer of each
+    would: a publish without a subscriber costs less) run one :func:`_live_run`. The node's CPU
+    per sample comes from /proc of its process over the run; latency from the first stamped
+    topic published (the contact force when it is). Then the relay at the same rate. ``costs``:
+    each topic's cost, the mean CPU per sample with every topic minus the mean without it.
+    """
+    import rclpy  # noqa: PLC0415
+    from rclpy.context import Context  # noqa: PLC0415
+
+    from shoulder_ros.outputs import TOPICS  # noqa: PLC0415
+
+    configurations = topic_configurations() if configurations is None else list(configurations)
+    if domain_id is None:
+        domain_id = 102 + os.getpid() % 100
+    env = _child_env(domain_id)
+    own = workdir is None
+    work = Path(tempfile.mkdtemp(prefix="shoulder_bench_topics_") if own else workdir)
+    saved = _use_domain(domain_id)
+    context = Context()
+    rclpy.init(context=context)
+    result = {"domain_id": domain_id, "rate_hz": rate_hz, "duration_s": duration_s, "rounds": rounds,
+              "node_args": list(node_args), "runs": [], "relay": [], "load_before": load_average()}
+    try:
+        def start(program_args, name):
+            log = open(work / f"{name}.log", "w")
+            proc = subprocess.Popen([sys.executable, *program_args], env=env, stdout=log, stderr=subprocess.STDOUT)
+            return proc, log
+
+        k = 0
+        for round_ in range(rounds):
+            for label, topics in configurations:
+                k += 1
+                ns = f"/topics{k}"
+                name = f"node_{k}"
+                node, log = start(["-m", "shoulder_ros.node.stability_node", "--ros-args", "-r", f"__ns:={ns}",
+                                   "-p", _output_topics_arg(topics), *node_args], name)
+                rx = _Receiver(context, f"{ns}/stability_node", {f"{ns}/{t}": TOPICS[t] for t in topics})
+                try:
+                    if not rx.spin_until(lambda: rx.matched() and rx.diagnostics is not None, 60.0):
+                        raise RuntimeError(f"stability_node ({label}) did not come up within 60 s:\n"
+                                           + _log_tail(work / f"{name}.log"))
+                    run = _live_run(rx, rate_hz, duration_s, env, work, True, seed=1, server_pid=node.pid,
+                                    namespace=ns)
+                finally:
+                    rx.close()
+                    _stop(node)
+                    log.close()
+                run.update(label=label, output_topics=list(topics), round=round_ + 1,
+                           latency_topic=None if rx.latency_topic is None else rx.latency_topic[len(ns) + 1:],
+                           received_per_topic={t[len(ns) + 1:]: n for t, n in rx.counts.items()})
+                result["runs"].append(run)
+        if relay:
+            proc, log = start([PROGRAM, "live-relay"], "relay")
+            rx = _Receiver(context, "/bench_relay")
+            try:
+                if not rx.spin_until(lambda: rx.sub.get_publisher_count() >= 1, 60.0):
+                    raise RuntimeError("the relay did not come up within 60 s:\n" + _log_tail(work / "relay.log"))
+                result["relay"].append(_live_run(rx, rate_hz, duration_s, env, work, False, seed=1,
+                                                 server_pid=proc.pid))
+            finally:
+                rx.close()
+                _stop(proc)
+                log.close()
+    finally:
+        context.try_shutdown()
+        _restore_env(saved)
+        if own:
+            shutil.rmtree(work, ignore_errors=True)
+    result["load_after"] = load_average()
+    result["costs"] = topic_costs(result["runs"])
+    return result
+
+
+def topic_costs(runs) -> dict:
+    """Per-topic cost from the runs of :func:`bench_topic_costs` [s of node CPU per sample].
+
+    ``per_topic``: mean CPU per sample with every topic minus the mean without the topic, with
+    the spread of the runs (max - min of each configuration, over the rounds); ``all_minus_none``:
+    what publishing every topic costs against none; ``sum_per_topic`` for comparison.
+    """
+    by = {}
+    for r in runs:
+        cpu = r.get("server_cpu_per_sample_s")
+        if cpu is not None:
+            by.setdefault(r["label"], []).append(cpu)
+    mean = {k: float(np.mean(v)) for k, v in by.items()}
+    spread = {k: float(np.max(v) - np.min(v)) for k, v in by.items()}
+    out = {"cpu_mean": mean, "cpu_spread": spread, "per_topic": {}}
+    if "all" not in mean:
+        return out
+    for label in mean:
+        if label.startswith("without "):
+            out["per_topic"][label[len("without "):]] = mean["all"] - mean[label]
+    if "none" in mean:
+        out["all_minus_none"] = mean["all"] - mean["none"]
+    out["sum_per_topic"] = float(sum(out["per_topic"].values()))
+    return out
+
+
+def topic_cost_lines(results: dict) -> list[str]:
+    """The report lines of :func:`bench_topic_costs` in ``results["topic_costs"]`` (none without it)."""
+    tc = results.get("topic_costs")
+    if not tc:
+        return []
+    out = [f"[topic costs] stability_node at {tc['rate_hz']:g} Hz, {tc['duration_s']:g} s per run, {tc['rounds']} "
+           f"round(s); a subscriber on every topic published (load {tc['load_before']} -> {tc.get('load_after')})",
+           f"  {'output_topics':44s} {'round':>5s} {'CPU/sample':>11s} {'latency median':>15s} {'p99':>9s} "
+           f"{'dropped':>8s} {'lost':>5s}  latency on"]
+
+    def row(label, r, round_="", who=None):
+        cpu = r.get("server_cpu_per_sample_s")
+        lat = r["latency"]
+        node = r.get("node") or {}
+        lat_s = "-" if r.get("latency_topic", CONTACT_TOPIC) is None else ms(lat["median"]).strip()
+        p99_s = "-" if r.get("latency_topic", CONTACT_TOPIC) is None else ms(lat["p99"]).strip()
+        dropped = r.get("dropped_any_topic", r.get("dropped"))
+        return (f"  {label:44s} {round_!s:>5s} {'-' if cpu is None else f'{cpu * 1e3:.3f} ms':>11s} {lat_s:>15s} "
+                f"{p99_s:>9s} {'-' if dropped is None else dropped:>8} {node.get('lost_from_stamp_gaps', '-'):>5}  "
+                f"{who or r.get('latency_topic') or '-'}")
+
+    for r in tc["runs"]:
+        out.append(row(r["label"], r, r.get("round", "")))
+    for r in tc["relay"]:
+        out.append(row("relay (computes nothing)", r, "", "its WrenchStamped"))
+    c = tc.get("costs") or {}
+    if c.get("per_topic"):
+        out.append("  cost of each topic (CPU per sample with every topic minus without it; spread: max - min "
+                   "of a configuration over the rounds):")
+        for t, v in c["per_topic"].items():
+            spread = c["cpu_spread"].get("without " + t, 0.0)
+            out.append(f"    {t:34s} {v * 1e6:7.0f} us   (spread without it {spread * 1e6:.0f} us)")
+        out.append(f"    sum of the seven: {c['sum_per_topic'] * 1e6:.0f} us; every topic against none: "
+                   f"{c.get('all_minus_none', float('nan')) * 1e6:.0f} us; spread of 'all': "
+                   f"{c['cpu_spread'].get('all', 0) * 1e6:.0f} us")
+    return out
+
+
 def _live_publisher(argv) -> int:
     """Child process: publish ``--samples`` JointState samples at ``--rate-hz`` (see :func:`bench_live`)."""
     import argparse  # noqa: PLC0415
@@ -348,9 +570,10 @@ def _live_publisher(argv) -> int:
     p.add_argument("--samples", type=int, required=True)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--out", required=True)
+    p.add_argument("--namespace", default="/", help="namespace of the node and its joint_states topic")
     a = p.parse_args(argv)
     rclpy.init()
-    node = rclpy.create_node("bench_publisher")
+    node = rclpy.create_node("bench_publisher", namespace=a.namespace)
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)
     pub = node.create_publisher(JointState, "joint_states", qos)
@@ -496,9 +719,22 @@ def main(argv=None) -> int:
     p.add_argument("--node-arg", action="append", default=[], metavar="WORD",
                    help="a --ros-args word for the node (repeat), e.g. --node-arg -p --node-arg marker_rate_hz:=0.0")
     p.add_argument("--json", type=Path, default=None, help="also write the figures as JSON")
+    p.add_argument("--topic-costs", action="store_true",
+                   help="instead: what each output topic costs (output_topics: all, contact force and flag, each "
+                        "switched off in turn, none; then the relay) at --cost-rate")
+    p.add_argument("--cost-rate", type=float, default=1000.0, metavar="HZ", help="rate of --topic-costs (1000)")
+    p.add_argument("--rounds", type=int, default=1, metavar="N",
+                   help="--topic-costs: times each configuration runs, in turn (default 1)")
     a = p.parse_args(argv)
-    if a.duration <= 0 or any(r <= 0 for r in a.rates + a.search):
+    if a.duration <= 0 or any(r <= 0 for r in a.rates + a.search) or a.cost_rate <= 0:
         p.error("rates and --duration must be positive")
+    if a.rounds < 1:
+        p.error("--rounds must be at least 1")
+    if a.topic_costs:
+        res = {"machine": machine(),
+               "topic_costs": bench_topic_costs(a.cost_rate, a.duration, rounds=a.rounds, relay=not a.no_relay,
+                                                node_args=a.node_arg)}
+        return finish(res, a.json, (topic_cost_lines,))
     res = {"machine": machine(),
            "live": bench_live(a.rates, a.duration, search=() if a.no_search else a.search, relay=not a.no_relay,
                               node_args=a.node_arg)}
