@@ -108,7 +108,10 @@ def _bag_stages(bag, n: int, params: dict, chunk: int) -> dict:
     (checks, rates, the batch solve, hysteresis); ``encode``: the chunk's messages as CDR bytes at
     once (:class:`~shoulder_ros.bag.columns.ChunkEncoder`), against ``message_dicts`` plus ``cdr``,
     the same bytes through the per-sample dictionaries (the per-sample path's way); ``markers``:
-    the marker arrays at 30 Hz; ``bag_writer``: writing the seven per-sample messages.
+    the marker arrays at 30 Hz as ``bag process`` writes them (the dictionaries, their bytes
+    through :class:`~shoulder_ros.codec.TemplateWriter`), against ``markers_serialize``, the same
+    bytes through :func:`~shoulder_ros.codec.serialize` (the per-sample path's way);
+    ``bag_writer``: writing the seven per-sample messages.
     """
     from shoulder_ros import outputs  # noqa: PLC0415
     from shoulder_ros.bag.columns import ChunkEncoder  # noqa: PLC0415
@@ -116,7 +119,7 @@ def _bag_stages(bag, n: int, params: dict, chunk: int) -> dict:
     from shoulder_ros.bag.process import JOINT_STATE_TYPE, ProcessOptions  # noqa: PLC0415
     from shoulder_ros.bag.reader import open_bag, read_messages  # noqa: PLC0415
     from shoulder_ros.bag.writer import BagWriter, reliable_qos  # noqa: PLC0415
-    from shoulder_ros.codec import deserialize, serialize, typestore  # noqa: PLC0415
+    from shoulder_ros.codec import TemplateWriter, deserialize, serialize, typestore  # noqa: PLC0415
     from shoulder_ros.model.chunked import ChunkedStream  # noqa: PLC0415
     from shoulder_ros.runtime import model_from_parameters, stream_from_parameters  # noqa: PLC0415
 
@@ -175,11 +178,17 @@ def _bag_stages(bag, n: int, params: dict, chunk: int) -> dict:
             serialize(typ, fields, store)
     us["cdr"] = (time.perf_counter() - t0) / m_ * 1e6
     del dicts
-    t0 = time.perf_counter()
     step = max(1, int(round(1000.0 / 30.0)))  # 30 Hz of a 1 kHz bag
+    marker_writer = TemplateWriter(outputs.MARKERS_TYPE, outputs.marker_array(outs[0], model.anatomy, frame),
+                                   outputs.MARKER_SAMPLE_FIELDS, store)  # laid out once per run, as bag process
+    t0 = time.perf_counter()
+    for o in outs[::step]:
+        marker_writer(outputs.marker_array(o, model.anatomy, frame))
+    us["markers"] = (time.perf_counter() - t0) / m_ * 1e6
+    t0 = time.perf_counter()
     for o in outs[::step]:
         serialize(outputs.MARKERS_TYPE, outputs.marker_array(o, model.anatomy, frame), store)
-    us["markers"] = (time.perf_counter() - t0) / m_ * 1e6
+    us["markers_serialize"] = (time.perf_counter() - t0) / m_ * 1e6
     work = Path(tempfile.mkdtemp(prefix="shoulder_bench_stage_"))
     try:
         w = BagWriter(work / "out", store=store).open()

@@ -38,7 +38,7 @@ import numpy as np
 from rosbags.interfaces import Nodetype
 
 __all__ = ["typestore", "build", "serialize", "cdr_writer", "deserialize", "plain", "known_type", "ensure_type",
-           "MessageBuildError", "use_compiled", "CDR_ENV"]
+           "MessageBuildError", "use_compiled", "CDR_ENV", "TemplateWriter"]
 
 #: the environment variable of the switch: ``compiled`` (default) or ``rosbags``
 CDR_ENV = "SHOULDER_ROS_CDR"
@@ -144,12 +144,17 @@ def _scalar(basetype: str):
                 return bool(v)
             raise MessageBuildError(f"{where} must be a bool, got {v!r}")
     elif basetype in _INTS:
+        info = np.iinfo(_DTYPES[basetype])
+        lo, hi = int(info.min), int(info.max)
+
         def conv(v, where, finite):
-            if type(v) is int:
-                return v
-            if isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)):
-                return int(v)
-            raise MessageBuildError(f"{where} must be an integer ({basetype}), got {v!r}")
+            if type(v) is not int:
+                if not isinstance(v, (int, np.integer)) or isinstance(v, (bool, np.bool_)):
+                    raise MessageBuildError(f"{where} must be an integer ({basetype}), got {v!r}")
+                v = int(v)
+            if not lo <= v <= hi:
+                raise MessageBuildError(f"{where} must be an integer in [{lo}, {hi}] ({basetype}), got {v}")
+            return v
     elif basetype in _FLOATS:
         def conv(v, where, finite):
             if type(v) is not float:
@@ -501,6 +506,312 @@ class _CdrCodegen:
         cache = self.const("C", {})
         self.emit(f"    buf += _array_struct({cache}, {code!r}, len({v})).pack(*{v})", depth)
         self.unknown_offset(min(4, size))
+
+
+# -- template writer: messages of one layout, of which only a few fields change ---------------------
+# For messages that keep their strings and sequence lengths from one message to the next (the
+# markers of one anatomy and frame), the bytes of a template message are copied and only the
+# changing numbers written into them; a changing string must be the last field whose length
+# changes (its value moves only the bytes after it, which then depend on their alignment alone).
+# Every other value is compared with the template's (==): a message that differs elsewhere, or
+# whose changing values are not what the fast writer takes as they are, goes through serialize().
+
+_VAR = object()  # marks a changing leaf in the tree of changing paths
+
+
+class TemplateWriter:
+    """``write(fields) -> bytes``: :func:`serialize` of messages shaped like ``template``, faster.
+
+    ``template``: a plain dict of ``typename`` (as :func:`serialize` takes it); ``variable``: the
+    paths (tuples of keys and list indices) of the leaves that change from message to message:
+    numbers and bools, and at most one string, which must come after every other changing
+    leaf and be the last field of the message whose length changes. :meth:`write` returns the
+    bytes :func:`serialize` returns for the same dict: copied from the template with the
+    changing values written in when every other value equals the template's (compared with
+    ``==``, so an equal value of another type, or -0.0 for 0.0, counts as the template's) and
+    the changing values are plain Python values the compiled writer takes as they are (finite
+    floats, ints in range, bools, str); through :func:`serialize` otherwise (``slow`` counts
+    those). The first ``check`` messages are also serialised and compared byte for byte; a
+    difference turns the fast path off (``mismatches``). Raises :class:`MessageBuildError` or
+    ValueError for a template that does not fit the type or a layout it cannot learn.
+    """
+
+    def __init__(self, typename: str, template: dict, variable, store=None, *, check: int = 1):
+        self.typename = typename
+        self.store = typestore() if store is None else store
+        self.check = int(check)
+        self.fast = 0
+        self.slow = 0
+        self.mismatches = 0
+        self.enabled = True
+        variable = [tuple(p) for p in variable]
+        if len(set(variable)) != len(variable) or not variable:
+            raise ValueError(f"{typename}: the changing paths must be distinct and not empty, got {variable!r}")
+        tree: dict = {}
+        leaves = {}  # path -> base type
+        text = None
+        for path in variable:
+            value = _at(template, path, typename)
+            base = _leaf_base(self.store, typename, path)
+            if base == "string":
+                if text is not None:
+                    raise ValueError(f"{typename}: at most one changing string, got {text} and {path}")
+                if not isinstance(value, str):
+                    raise ValueError(f"{typename} {path}: the template's value must be a str, got {value!r}")
+                text = path
+            elif base in _PRIMITIVES:
+                if base in _FLOATS:
+                    if base != "float64" or type(value) is not float:
+                        raise ValueError(f"{typename} {path}: a changing float must be a float64 given as a float")
+                elif base == "bool":
+                    if value is not True and value is not False:
+                        raise ValueError(f"{typename} {path}: the template's value must be a bool, got {value!r}")
+                elif type(value) is not int:
+                    raise ValueError(f"{typename} {path}: the template's value must be an int, got {value!r}")
+            else:
+                raise ValueError(f"{typename} {path}: unsupported changing field of type {base}")
+            leaves[path] = base
+            node = tree
+            for key in path[:-1]:
+                node = node.setdefault(key, {})
+                if node is _VAR:
+                    raise ValueError(f"{typename}: {path} lies inside another changing path")
+            if path[-1] in node:
+                raise ValueError(f"{typename}: {path} holds another changing path")
+            node[path[-1]] = _VAR
+        base = _copy_plain(template)
+        if text is not None:
+            _put(base, text, "")
+        self._base = base
+        raw = serialize(typename, base, self.store, finite=True)
+        fields = []
+        for path in variable:
+            if path == text:
+                continue
+            code, size = _PRIMITIVES[leaves[path]]
+            st = struct.Struct("<" + code)
+            t_bytes = st.pack(_at(base, path, typename))
+            off = None
+            for probe in _probes(leaves[path], st, t_bytes):
+                d = _copy_plain(base)
+                _put(d, path, probe)
+                got = serialize(typename, d, self.store, finite=True)
+                diff = [i for i in range(min(len(got), len(raw))) if got[i] != raw[i]]
+                if len(got) == len(raw) and diff and diff[0] + size - 1 == diff[-1] and \
+                        got[diff[0]:diff[0] + size] == st.pack(probe) and len(diff) == size:
+                    off = diff[0]
+                    break
+            if off is None:
+                raise ValueError(f"{typename} {path}: its bytes in the message could not be found")
+            fields.append((off, code, size, path))
+        self._prefix_end = len(raw)
+        self._tails: dict = {}
+        if text is not None:
+            a = _copy_plain(base)
+            _put(a, text, "x")
+            got = serialize(typename, a, self.store, finite=True)
+            diff = [i for i in range(min(len(got), len(raw))) if got[i] != raw[i]]
+            off = diff[0] if diff else -1
+            if off < 0 or raw[off:off + 4] != b"\x01\x00\x00\x00" or got[off:off + 6] != b"\x02\x00\x00\x00x\x00":
+                raise ValueError(f"{typename} {text}: the string's bytes in the message could not be found")
+            if any(f[0] >= off for f in fields):
+                raise ValueError(f"{typename}: the changing string {text} must come after every changing number")
+            self._prefix_end = off
+            self._tails[(off + 5) % 8] = raw[off + 5:]  # after an empty string: its length field and NUL
+        self._text = text
+        self._prefix = raw[:self._prefix_end]
+        # runs of adjacent fields, each written by one struct call
+        fields.sort()
+        runs = []
+        for off, code, size, path in fields:
+            if runs and runs[-1][0] + runs[-1][1] == off:
+                runs[-1][1] += size
+                runs[-1][2] += code
+                runs[-1][3].append(path)
+            else:
+                runs.append([off, size, code, [path]])
+        self._write = self._compile(template, tree, leaves, runs)
+        tries = [template] + [_replaced(template, text, "a" * k) for k in range(1, 9) if text is not None]
+        for d in tries:  # the template itself, and texts of every alignment of the bytes after them
+            if self._write(d) != serialize(typename, d, self.store):
+                raise ValueError(f"{typename}: the template writer does not give the bytes of serialize()")
+
+    def _tail(self, end: int, length: int) -> bytes:
+        """The bytes after a string whose NUL ends at ``end`` (``length`` bytes of text): they depend on end % 8."""
+        tail = self._tails.get(end % 8)
+        if tail is None:
+            d = _copy_plain(self._base)
+            _put(d, self._text, "a" * length)
+            raw = serialize(self.typename, d, self.store, finite=True)
+            tail = self._tails[end % 8] = raw[end:]
+        return tail
+
+    def _compile(self, template, tree, leaves, runs):
+        gen = _TemplateCodegen(template, tree, leaves)
+        gen.walk("d", template, tree, (), 2)
+        lines = ["def write(d):", "    try:"] + gen.lines
+        ns = gen.ns
+        ns.update({"_Slow": _Slow, "isfinite": math.isfinite, "bytearray": bytearray, "bytes": bytes,
+                   "type": type, "dict": dict, "list": list, "len": len, "PREFIX": self._prefix,
+                   "LEN": struct.Struct("<I"), "TAIL": self._tail, "END0": self._prefix_end + 5})
+        lines.append("        buf = bytearray(PREFIX)")
+        for k, (off, _, codes, paths) in enumerate(runs):
+            ns[f"R{k}"] = struct.Struct("<" + codes)
+            lines.append(f"        R{k}.pack_into(buf, {off}, {', '.join(gen.local[p] for p in paths)})")
+        if self._text is not None:
+            t = gen.local[self._text]
+            lines += [f"        b = {t}.encode()",
+                      "        n = len(b)",
+                      "        buf += LEN.pack(n + 1)",
+                      "        buf += b",
+                      "        buf += b'\\x00'",
+                      "        buf += TAIL(END0 + n, n)"]
+        lines += ["    except (_Slow, struct.error, OverflowError, UnicodeError, ValueError, TypeError):",
+                  "        return None",
+                  "    return bytes(buf)"]
+        ns["struct"] = struct
+        source = "\n".join(lines) + "\n"
+        exec(compile(source, f"<template writer of {self.typename}>", "exec"), ns)  # noqa: S102 - generated here
+        write = ns["write"]
+        write.source = source
+        return write
+
+    def write(self, fields) -> bytes:
+        """The CDR bytes of ``fields`` (those :func:`serialize` gives)."""
+        raw = self._write(fields) if self.enabled else None
+        if raw is None:
+            self.slow += 1
+            return serialize(self.typename, fields, self.store)
+        self.fast += 1
+        if self.check > 0:
+            self.check -= 1
+            if raw != serialize(self.typename, fields, self.store):
+                self.mismatches += 1
+                self.enabled = False
+                return serialize(self.typename, fields, self.store)
+        return raw
+
+    __call__ = write
+
+
+class _TemplateCodegen:
+    """Source of the check-and-read part of a template writer: locals for the changing leaves."""
+
+    def __init__(self, template, tree, leaves):
+        self.leaves = leaves
+        self.lines: list[str] = []
+        self.ns: dict = {}
+        self.local: dict = {}
+        self.count = 0
+
+    def name(self, prefix):
+        self.count += 1
+        return f"{prefix}{self.count}"
+
+    def emit(self, line, depth):
+        self.lines.append("    " * depth + line)
+
+    def walk(self, expr, t, tree, path, depth):
+        if type(t) is dict:
+            keys = self.name("K")
+            self.ns[keys] = frozenset(t)
+            self.emit(f"if type({expr}) is not dict or {expr}.keys() != {keys}:", depth)
+            self.emit("    raise _Slow", depth)
+            items = list(t.items())
+        elif type(t) in (list, tuple):
+            self.emit(f"if type({expr}) is not {type(t).__name__} or len({expr}) != {len(t)}:", depth)
+            self.emit("    raise _Slow", depth)
+            items = list(enumerate(t))
+        else:
+            raise ValueError(f"{path}: a changing path runs through a value that is not a dict or list")
+        same = []
+        for key, value in items:
+            sub = tree.get(key)
+            if sub is None:
+                c = self.name("C")
+                self.ns[c] = value
+                same.append(f"{expr}[{key!r}] != {c}")
+                continue
+            v = self.name("v")
+            self.emit(f"{v} = {expr}[{key!r}]", depth)
+            if sub is _VAR:
+                self.local[path + (key,)] = v
+                base = self.leaves[path + (key,)]
+                if base == "string":
+                    self.emit(f"if type({v}) is not str:", depth)
+                elif base in _FLOATS:
+                    self.emit(f"if type({v}) is not float or not isfinite({v}):", depth)
+                elif base == "bool":
+                    self.emit(f"if {v} is not True and {v} is not False:", depth)
+                else:
+                    self.emit(f"if type({v}) is not int:", depth)
+                self.emit("    raise _Slow", depth)
+            else:
+                self.walk(v, value, sub, path + (key,), depth)
+        if same:
+            self.emit(f"if {' or '.join(same)}:", depth)
+            self.emit("    raise _Slow", depth)
+
+
+def _at(d, path, where):
+    for key in path:
+        try:
+            d = d[key]
+        except (KeyError, IndexError, TypeError):
+            raise ValueError(f"{where}: the template has no field {path}") from None
+    return d
+
+
+def _replaced(d, path, value):
+    d = _copy_plain(d)
+    _put(d, path, value)
+    return d
+
+
+def _put(d, path, value):
+    for key in path[:-1]:
+        d = d[key]
+    d[path[-1]] = value
+
+
+def _copy_plain(d):
+    if isinstance(d, dict):
+        return {k: _copy_plain(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_copy_plain(v) for v in d]
+    return d
+
+
+def _leaf_base(store, typename, path) -> str:
+    """The base type (``float64``, ``string``, ...) of the field at ``path`` of ``typename``."""
+    node = (Nodetype.NAME, typename)
+    for key in path:
+        kind, detail = node
+        if kind == Nodetype.NAME and isinstance(key, str):
+            fields = dict(store.fielddefs[detail][1])
+            if key not in fields:
+                raise ValueError(f"{typename} {path}: {detail} has no field {key!r}")
+            node = fields[key]
+        elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE) and isinstance(key, int):
+            node = detail[0]
+        else:
+            raise ValueError(f"{typename} {path}: {key!r} does not name a field or an element")
+    kind, detail = node
+    if kind != Nodetype.BASE:
+        raise ValueError(f"{typename} {path}: a changing field must be a number, bool or string")
+    return detail[0]
+
+
+def _probes(base, st, t_bytes):
+    """Values of ``base`` whose bytes differ from the template's in every byte."""
+    if base == "bool":
+        yield t_bytes == b"\x00"
+        return
+    for mask in (0x55, 0xAA, 0x5A, 0xA5, 0x3C):
+        value = st.unpack(bytes(b ^ mask for b in t_bytes))[0]
+        if base in _FLOATS and not math.isfinite(value):
+            continue
+        yield value
 
 
 def _default_plain(store, node):

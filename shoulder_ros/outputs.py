@@ -259,11 +259,25 @@ def sample_messages(out, frame_id: str = "glenoid", mode: str = "paper", model=N
 
 
 # -- markers -------------------------------------------------------------------------------
+_RIM_CACHE: dict = {}  # (radius, balance stability angles, n) -> the rim's points as float triples
+
+
 def _rim_points(anatomy, n: int = 72):
-    """The stability-region rim on the fossa sphere (glenoid frame), closed polyline."""
+    """The stability-region rim on the fossa sphere (glenoid frame), closed polyline.
+
+    Computed once per glenoid (radius and balance stability angles) and kept; every call
+    returns new point dictionaries.
+    """
     g = anatomy.glenoid
-    u = rim_directions(g.balance_stability_angles, n) * g.radius
-    return [_vec(p) for p in np.vstack([u, u[:1]])]
+    key = (float(g.radius), tuple(sorted((str(k), float(v)) for k, v in g.balance_stability_angles.items())), n)
+    rim = _RIM_CACHE.get(key)
+    if rim is None:
+        u = rim_directions(g.balance_stability_angles, n) * g.radius
+        rim = tuple((float(p[0]), float(p[1]), float(p[2])) for p in np.vstack([u, u[:1]]))
+        if len(_RIM_CACHE) >= 64:
+            _RIM_CACHE.clear()
+        _RIM_CACHE[key] = rim
+    return [{"x": x, "y": y, "z": z} for x, y, z in rim]
 
 
 def _on_fossa(radius, xy):
@@ -286,8 +300,22 @@ ADD, DELETE = 0, 2
 FORCE_ARROW_SCALE = 1e-4
 
 
+#: the fields of :func:`marker_array` that change from sample to sample (paths of keys and list
+#: indices); the others follow from the anatomy and the frame. The text is the last field whose
+#: length changes.
+MARKER_SAMPLE_FIELDS = tuple(
+    [("markers", k, "header", "stamp", f) for k in range(6) for f in ("sec", "nanosec")]
+    + [("markers", k, "action") for k in (1, 2, 3)]
+    + [("markers", k, "pose", "position", c) for k in (1, 2, 3) for c in "xyz"]
+    + [("markers", 4, "points", 1, c) for c in "xyz"]
+    + [("markers", 5, "text")])
+
+
 def marker_array(out, anatomy, frame_id: str = "glenoid") -> dict:
-    """visualization_msgs/MarkerArray: rim, loci (contact, cuff, deltoid), contact-force arrow, state text."""
+    """visualization_msgs/MarkerArray: rim, loci (contact, cuff, deltoid), contact-force arrow, state text.
+
+    What changes from sample to sample is listed in :data:`MARKER_SAMPLE_FIELDS`.
+    """
     r = out.result
     header = {"stamp": stamp_dict(out.stamp_ns), "frame_id": frame_id}
     R = anatomy.glenoid.radius

@@ -379,7 +379,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
     from .jointstate import decode_joint_state
     from ..runtime import MarkerSchedule, diagnostics_status, model_from_parameters, stream_from_parameters
     from .. import outputs
-    from ..codec import MessageBuildError, deserialize, serialize, typestore
+    from ..codec import MessageBuildError, TemplateWriter, deserialize, serialize, typestore
 
     opts = (options or ProcessOptions()).validated()
     inp, out = Path(inp), Path(out)
@@ -511,6 +511,19 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                 pending = []  # ("copy", key, log_ns, raw) or ("joint", log_ns, index or Rejection)
 
                 encoder = None  # the chunk's messages as CDR bytes at once, laid out from the first chunk
+                marker_writer = None  # the markers' bytes from a template (the first marker array)
+
+                def marker_bytes(fields):
+                    nonlocal marker_writer
+                    if marker_writer is None:
+                        try:
+                            marker_writer = TemplateWriter(outputs.MARKERS_TYPE, fields, outputs.MARKER_SAMPLE_FIELDS,
+                                                           store)
+                        except MessageBuildError:  # this one cannot be built: serialize() says why
+                            return serialize(outputs.MARKERS_TYPE, fields, store)
+                        except ValueError:  # a layout the template writer does not take: serialize() for the run
+                            marker_writer = lambda d: serialize(outputs.MARKERS_TYPE, d, store)  # noqa: E731
+                    return marker_writer(fields)
 
                 def flush():
                     nonlocal encoder
@@ -551,8 +564,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                         marker = None
                         if markers.due(stamp):
                             try:
-                                marker = serialize(outputs.MARKERS_TYPE, outputs.marker_array(
-                                    chunk.output(k), model.anatomy, frame_id), store)
+                                marker = marker_bytes(outputs.marker_array(chunk.output(k), model.anatomy, frame_id))
                             except MessageBuildError:  # as per sample: the sample is not published
                                 emit(chunk.output(k), log_ns)
                                 continue
