@@ -38,8 +38,57 @@ def _f64s(raw, pos: int, end: int):
     return f.unpack_from(raw, pos), stop
 
 
+class _Layout:
+    """The byte layout of the last message decoded: the bytes from frame_id to the first array
+    (frame and names) and one struct reading the three arrays with their lengths."""
+
+    __slots__ = ("size", "block", "names", "arrays", "n")
+
+    def __init__(self, raw, start: int, names, lengths):
+        self.size = len(raw)
+        self.block = bytes(raw[12:start])
+        self.names = tuple(names)
+        fmt, pos = "<", start
+        for n in lengths:  # as _f64s walks them
+            pad = -(pos - 4) % 4
+            pos += pad + 4
+            fmt += "x" * pad + "I"
+            if n:
+                pad = -(pos - 4) % 8
+                fmt += "x" * pad + f"{n}d"
+                pos += pad + 8 * n
+        self.arrays = struct.Struct(fmt)
+        self.n = tuple(lengths)
+
+
+_LAST = [None]  # the _Layout of the last message (a recording keeps its names and lengths)
+
+
 def decode_joint_state(raw):
-    """(stamp_ns, names, position, velocity) of JointState CDR bytes, or None (decode with rosbags)."""
+    """(stamp_ns, names, position, velocity) of JointState CDR bytes, or None (decode with rosbags).
+
+    A message with the frame, names and array lengths of the one before and of its size is read
+    with one struct call from where its arrays start (the same values as the full walk).
+    """
+    lay = _LAST[0]
+    if lay is not None and len(raw) == lay.size:
+        block = lay.block
+        start = 12 + len(block)
+        if raw[12:start] == block and raw[:2] == _CDR_LE:
+            v = lay.arrays.unpack_from(raw, start)
+            n1, n2, n3 = lay.n
+            if v[0] == n1 and v[n1 + 1] == n2 and v[n1 + n2 + 2] == n3:
+                sec, nsec = _STAMP.unpack_from(raw, 4)
+                return sec * 1_000_000_000 + nsec, list(lay.names), v[1:n1 + 1], v[n1 + 2:n1 + n2 + 2]
+    got = _decode(raw)
+    if got is not None:
+        _LAST[0] = _Layout(raw, *got[1])
+        return got[0]
+    return None
+
+
+def _decode(raw):
+    """((stamp_ns, names, position, velocity), (start of the arrays, names, their lengths)), or None."""
     try:
         if bytes(raw[:2]) != _CDR_LE:
             return None
@@ -63,6 +112,7 @@ def decode_joint_state(raw):
             names.append(bytes(raw[pos:pos + n - 1]).decode("utf-8"))
             pos += n
         arrays = []
+        start = pos
         for _ in range(3):  # position, velocity, effort
             got = _f64s(raw, pos, end)
             if got is None:
@@ -73,4 +123,4 @@ def decode_joint_state(raw):
             return None
     except (struct.error, UnicodeDecodeError, ValueError, IndexError):
         return None
-    return sec * 1_000_000_000 + nsec, names, arrays[0], arrays[1]
+    return (sec * 1_000_000_000 + nsec, names, arrays[0], arrays[1]), (start, names, [len(a) for a in arrays])
