@@ -47,7 +47,8 @@ import numpy as np
 from ..model.validation import quote
 from .errors import BagError, OutputError
 from .reader import connections_of, find_bags, is_bag, open_bag, read_messages
-from .writer import STORAGES, VERSIONS, AtomicOutput, BagWriter, describe_os_error, reliable_qos
+from .writer import (STORAGES, VERSIONS, AtomicOutput, BagWriter, ProcessBagWriter, describe_os_error, reliable_qos,
+                     writer_process_useful)
 
 __all__ = ["ProcessOptions", "ProcessSummary", "Job", "process_bag", "plan_jobs", "process_jobs",
            "JOINT_STATE_TYPE", "HAND_LOAD_TYPE", "WRENCH_TYPE", "RECORDED_PREFIX", "BAG_REJECT_REASONS"]
@@ -59,6 +60,9 @@ WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
 RECORDED_PREFIX = "/recorded"
 #: rejection reasons added by the bag reader to those of the stream
 BAG_REJECT_REASONS = ("undecodable", "output_error")
+
+#: input messages from which ``bag process`` writes its output in a second process by default
+WRITER_PROCESS_MESSAGES = 50_000
 
 _TOPIC_RE = re.compile(r"^/?[A-Za-z_~{][A-Za-z0-9_/{}~]*$")
 
@@ -112,6 +116,11 @@ class ProcessOptions:
     #: by one through the stream, bit for bit the node's.
     batch: bool = True
     chunk_samples: int = 1024  # samples per chunk of the batch path
+    #: write the output bag in a second process (:class:`~shoulder_ros.bag.writer.ProcessBagWriter`,
+    #: the same file): None (the default) when it pays, i.e. for the batch path of an input of at
+    #: least WRITER_PROCESS_MESSAGES messages in the main process of a machine with more than one
+    #: core; True: always; False: never
+    writer_process: bool | None = None
 
     def validated(self) -> "ProcessOptions":
         from ..model.validation import ConfigError
@@ -142,6 +151,8 @@ class ProcessOptions:
                 1 <= self.chunk_samples <= 100_000):
             raise ValueError(f"chunk_samples (--chunk) must be a whole number of samples in [1, 100000], "
                              f"got {quote(self.chunk_samples)}")
+        if not (self.writer_process is None or isinstance(self.writer_process, bool)):
+            raise ValueError(f"writer_process must be true, false or none (when it pays), got {quote(self.writer_process)}")
         if self.version not in VERSIONS:
             raise ValueError(f"bag version (--bag-version) must be 8 or 9, got {quote(self.version)}")
         return dataclasses.replace(self, **out)
@@ -438,8 +449,11 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
         abs_topic = {rel: t for rel, t, _ in sample_topics}
 
         with bag_out, (csv_out if csv_out is not None else contextlib.nullcontext()):
-            writer = BagWriter(bag_out.path, storage=opts.storage, version=opts.version, store=store,
-                               shown_as=bag_out.final).open()
+            second = opts.writer_process
+            if second is None:
+                second = opts.batch and total >= WRITER_PROCESS_MESSAGES and writer_process_useful()
+            writer = (ProcessBagWriter if second else BagWriter)(
+                bag_out.path, storage=opts.storage, version=opts.version, store=store, shown_as=bag_out.final).open()
             try:
                 # input topics, in the bag's order; one output connection per input topic name
                 copy_topic = {}

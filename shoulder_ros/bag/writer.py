@@ -20,7 +20,8 @@ from pathlib import Path
 from ..model.validation import quote
 from .errors import OutputError
 
-__all__ = ["AtomicOutput", "BagWriter", "STORAGES", "VERSIONS", "reliable_qos", "TEMP_PREFIX", "remove_stale_partials"]
+__all__ = ["AtomicOutput", "BagWriter", "ProcessBagWriter", "STORAGES", "VERSIONS", "reliable_qos", "TEMP_PREFIX",
+           "remove_stale_partials", "writer_process_useful"]
 
 STORAGES = ("mcap", "sqlite3")
 VERSIONS = (8, 9)
@@ -246,18 +247,7 @@ class BagWriter:
         key = topic if key is None else key
         if key in self._connections:
             raise ValueError(f"topic {key} added twice")
-        if not msgdef or not digest:
-            store = self._store
-            if store is None:
-                from ..codec import typestore
-
-                store = typestore()
-            if msgtype in store.fielddefs:
-                msgdef = msgdef or store.generate_msgdef(msgtype, ros_version=2)[0]
-                digest = digest or store.hash_rihs01(msgtype)
-            else:  # unknown type without a recorded definition: keep what the input had
-                msgdef = msgdef or ""
-                digest = digest or "RIHS01_" + "0" * 64
+        msgdef, digest = _definition(self._store, msgtype, msgdef, digest)  # unknown type: what the input had
         conn = self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=digest,
                                            offered_qos_profiles=list(qos))
         self._connections[key] = conn
@@ -289,3 +279,225 @@ class BagWriter:
     @property
     def total(self) -> int:
         return sum(self.counts.values())
+
+
+# -- the bag written by a second process ------------------------------------------------------------
+#: messages handed to the writer process at once
+PROCESS_BATCH = 2048
+
+
+def writer_process_useful() -> bool:
+    """Whether a second process writing the bag can run beside this one: this is the main
+    process (not one of several workers, which keep every core busy already) of a machine with
+    more than one core."""
+    import multiprocessing as mp
+
+    return (os.cpu_count() or 1) > 1 and mp.parent_process() is None and not mp.current_process().daemon
+
+
+def _writer_process(conn, path: str, storage: str, version: int) -> None:
+    """The writer process: a rosbags Writer fed by the messages sent on ``conn``, until close or abort.
+
+    Messages: ("t", topic, msgtype, msgdef, digest, qos) adds a connection (numbered in order),
+    ("b", [(connection number, log time, bytes), ...]) writes, ("c",) closes and answers
+    ("closed", None), ("a",) aborts. Any failure is answered ("error", exception) and aborts;
+    so does the end of the parent (end of file on ``conn``).
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the run (and aborts this one)
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    writer = None
+    try:
+        writer = Writer(Path(path), version=version,
+                        storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3)
+        writer.open()
+        conns = []
+        while True:
+            try:
+                msg = conn.recv()
+            except EOFError:  # the parent is gone
+                break
+            kind = msg[0]
+            if kind == "b":
+                write = writer.write
+                for i, log_ns, raw in msg[1]:
+                    write(conns[i], log_ns, raw)
+            elif kind == "t":
+                _, topic, msgtype, msgdef, digest, qos = msg
+                conns.append(writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=digest,
+                                                   offered_qos_profiles=qos))
+            elif kind == "c":
+                w, writer = writer, None
+                w.close()
+                conn.send(("closed", None))
+                return
+            else:  # "a"
+                break
+    except BaseException as err:  # noqa: BLE001 - every failure goes to the parent
+        try:
+            conn.send(("error", err))
+        except Exception:  # noqa: BLE001 - an exception that does not pickle: its text
+            with contextlib.suppress(Exception):
+                conn.send(("error", RuntimeError(f"{type(err).__name__}: {err}")))
+    finally:
+        if writer is not None:
+            with contextlib.suppress(Exception):
+                writer.abort()
+        conn.close()
+
+
+class ProcessBagWriter:
+    """:class:`BagWriter`'s interface, the bag written by a second process (rosbags' Writer there).
+
+    ``write`` keeps the message and hands the writer process ``PROCESS_BATCH`` of them at a
+    time through a pipe (which blocks when the writer process lags, so little is held), so this
+    process spends a fraction of a microsecond per message instead of rosbags' few; the file is
+    the one :class:`BagWriter` writes with the same calls (same messages, same order). An error
+    of the writer process (a full disk) is raised at a later ``write`` or at :meth:`close`, as
+    :class:`~shoulder_ros.bag.errors.OutputError` naming ``shown_as``; :meth:`abort` (or the end
+    of this process) ends the writer process and leaves an incomplete bag, as :class:`BagWriter`
+    does. Worth it for long bags on a machine with a free core (:func:`writer_process_useful`):
+    starting the process takes a few tenths of a second.
+    """
+
+    def __init__(self, path, *, storage: str = "mcap", version: int = 8, store=None, shown_as=None,
+                 batch: int = PROCESS_BATCH):
+        if storage not in STORAGES:
+            raise ValueError(f"storage must be one of {', '.join(STORAGES)}, got {quote(storage)}")
+        if version not in VERSIONS:
+            raise ValueError(f"bag version must be 8 or 9, got {quote(version)}")
+        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+            raise ValueError(f"batch must be a positive number of messages, got {quote(batch)}")
+        self.path = Path(path)
+        self.shown_as = Path(shown_as) if shown_as is not None else self.path
+        self.storage, self.version, self.batch = storage, version, batch
+        self._store = store
+        self._keys: dict = {}  # key -> (connection number, topic)
+        self.counts: dict[str, int] = {}
+        self.types: dict[str, str] = {}
+        self._pending: list = []
+        self._conn = None
+        self._proc = None
+        self._closed = False
+
+    def open(self) -> "ProcessBagWriter":
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_writer_process, args=(child, str(self.path), self.storage, self.version),
+                                 name="bag writer", daemon=True)
+        try:
+            self._proc.start()
+        except OSError as err:
+            raise OutputError(f"cannot start the process writing {self.shown_as}: {err.strerror or err}") from err
+        finally:
+            child.close()
+        return self
+
+    def __enter__(self) -> "ProcessBagWriter":
+        return self.open()
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
+
+    def has_topic(self, key) -> bool:
+        return key in self._keys
+
+    def add_topic(self, topic: str, msgtype: str, *, msgdef: str | None = None, digest: str | None = None,
+                  qos=(), key=None):
+        """Register a topic; ``msgdef``/``digest`` default to the type store's definition."""
+        key = topic if key is None else key
+        if key in self._keys:
+            raise ValueError(f"topic {key} added twice")
+        msgdef, digest = _definition(self._store, msgtype, msgdef, digest)
+        self._send(("t", topic, msgtype, msgdef, digest, list(qos)))
+        self._keys[key] = (len(self._keys), topic)
+        self.counts.setdefault(topic, 0)
+        self.types.setdefault(topic, msgtype)
+
+    def write(self, key, log_ns: int, raw) -> None:
+        """Write raw CDR bytes on the connection named ``key`` (its topic, or the key given)."""
+        i, topic = self._keys[key]
+        self._pending.append((i, int(log_ns), raw if type(raw) is bytes else bytes(raw)))
+        self.counts[topic] += 1
+        if len(self._pending) >= self.batch:
+            self._send_pending()
+
+    def _send_pending(self):
+        if self._pending:
+            batch, self._pending = self._pending, []
+            self._send(("b", batch))
+
+    def _send(self, msg):
+        if self._conn is None:
+            raise RuntimeError("the bag writer is not open")
+        if self._conn.poll():  # the writer process has failed
+            self._answer()
+        try:
+            self._conn.send(msg)
+        except (OSError, EOFError):  # the writer process is gone: what it said, if anything
+            self._answer()
+
+    def _answer(self):
+        """The writer process's answer: None when it closed the bag; raises its error otherwise."""
+        try:
+            kind, payload = self._conn.recv()
+        except (OSError, EOFError):
+            self._proc.join(timeout=5.0)
+            raise OutputError(f"the process writing {self.shown_as} ended (exit code {self._proc.exitcode})") from None
+        if kind == "closed":
+            return None
+        if isinstance(payload, OSError):
+            raise OutputError(describe_os_error(payload, self.shown_as)) from payload
+        raise payload
+
+    def close(self) -> None:
+        try:
+            self._send_pending()
+            self._send(("c",))
+            self._answer()
+        except BaseException:
+            self.abort()
+            raise
+        self._proc.join()
+        self._conn.close()
+        self._closed = True
+
+    def abort(self) -> None:
+        if self._proc is None or self._closed:
+            return
+        with contextlib.suppress(Exception):
+            if self._proc.is_alive():
+                self._conn.send(("a",))
+        with contextlib.suppress(Exception):
+            self._proc.join(timeout=10.0)
+            if self._proc.is_alive():
+                self._proc.terminate()
+                self._proc.join(timeout=5.0)
+        with contextlib.suppress(Exception):
+            self._conn.close()
+        self._closed = True
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+
+def _definition(store, msgtype: str, msgdef, digest):
+    """(msgdef, digest) of a type: the ones given, else the type store's (an unknown type keeps what it has)."""
+    if msgdef and digest:
+        return msgdef, digest
+    if store is None:
+        from ..codec import typestore
+
+        store = typestore()
+    if msgtype in store.fielddefs:
+        return msgdef or store.generate_msgdef(msgtype, ros_version=2)[0], digest or store.hash_rihs01(msgtype)
+    return msgdef or "", digest or "RIHS01_" + "0" * 64
