@@ -97,12 +97,12 @@ def test_a_failure_of_the_writer_process_is_an_error_of_the_run(tmp_path):
     w.write("/a", 1, b"\x00\x01\x00\x00\x01")
     with pytest.raises(WriterError, match="exists already"):
         w.close()
-    assert not w._proc.is_alive()
+    assert not w.running
     w = ProcessBagWriter(tmp_path / "killed", shown_as=tmp_path / "final", batch=1).open()
     w.add_topic("/a", "std_msgs/msg/Bool")
     w.write("/a", 1, b"\x00\x01\x00\x00\x01")
     os.kill(w._proc.pid, signal.SIGKILL)
-    w._proc.join(timeout=30)
+    w._proc.wait(timeout=30)
     with pytest.raises(OutputError, match=f"the process writing {tmp_path / 'final'} ended"):
         for k in range(1000):  # the pipe takes a few before it breaks
             w.write("/a", 2 + k, b"\x00\x01\x00\x00\x01")
@@ -115,7 +115,7 @@ def test_abort_ends_the_writer_process_and_options_are_checked(tmp_path):
     w.add_topic("/a", "std_msgs/msg/Bool")
     w.write("/a", 1, b"\x00\x01\x00\x00\x01")
     w.abort()
-    assert not w._proc.is_alive()
+    assert not w.running
     w.abort()  # twice: nothing more
     with pytest.raises(ValueError, match="writer_process must be true, false or none"):
         ProcessOptions(writer_process="yes").validated()
@@ -127,8 +127,28 @@ def test_abort_ends_the_writer_process_and_options_are_checked(tmp_path):
         with ProcessBagWriter(tmp_path / "y") as w2:
             w2.add_topic("/a", "std_msgs/msg/Bool")
             w2.add_topic("/a", "std_msgs/msg/Bool")
-    assert not w2._proc.is_alive()
+    assert not w2.running
     b = BagWriter(tmp_path / "z").open()  # the in-process writer takes the same calls
     b.add_topic("/a", "std_msgs/msg/Bool")
     b.write("/a", 1, b"\x00\x01\x00\x00\x01")
     b.close()
+
+
+def test_a_script_without_a_main_guard_can_use_it(tmp_path):
+    # the writer process is a new interpreter running the writer only, not the caller's script again
+    import subprocess
+    import sys
+
+    from ros_support import child_env
+
+    inp = write_bag(tmp_path / "in", faulty_session(duration=0.5))
+    script = tmp_path / "script.py"
+    script.write_text("import sys\n"
+                      "from shoulder_ros.bag import ProcessOptions, process_bag\n"
+                      "s = process_bag(sys.argv[1], sys.argv[2], ProcessOptions(writer_process=True))\n"
+                      "print('written', sum(s.written.values()))\n", encoding="utf-8")
+    p = subprocess.run([sys.executable, str(script), str(inp), str(tmp_path / "out")], capture_output=True, text=True,
+                       env=child_env(), timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert p.stdout.count("written") == 1 and int(p.stdout.split()[-1]) > 500
+    assert sum(len(v) for v in read_bag(tmp_path / "out").values()) == int(p.stdout.split()[-1])  # inputs too

@@ -62,7 +62,7 @@ RECORDED_PREFIX = "/recorded"
 BAG_REJECT_REASONS = ("undecodable", "output_error")
 
 #: input messages from which ``bag process`` writes its output in a second process by default
-WRITER_PROCESS_MESSAGES = 50_000
+WRITER_PROCESS_MESSAGES = 10_000
 
 _TOPIC_RE = re.compile(r"^/?[A-Za-z_~{][A-Za-z0-9_/{}~]*$")
 

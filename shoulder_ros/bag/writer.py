@@ -295,6 +295,14 @@ def writer_process_useful() -> bool:
     return (os.cpu_count() or 1) > 1 and mp.parent_process() is None and not mp.current_process().daemon
 
 
+def _writer_child(argv) -> None:
+    """Entry of the writer process: ``argv`` is the descriptor of its end of the pipe, the bag path, storage, version."""
+    from multiprocessing.connection import Connection
+
+    fd, path, storage, version = argv
+    _writer_process(Connection(int(fd)), path, storage, int(version))
+
+
 def _writer_process(conn, path: str, storage: str, version: int) -> None:
     """The writer process: a rosbags Writer fed by the messages sent on ``conn``, until close or abort.
 
@@ -383,19 +391,42 @@ class ProcessBagWriter:
         self._closed = False
 
     def open(self) -> "ProcessBagWriter":
-        import multiprocessing as mp
+        # a new interpreter running _writer_child (not multiprocessing's spawn, which would run
+        # the caller's main script again), importing this very package
+        import subprocess
+        import sys
+        from multiprocessing.connection import Pipe
 
-        ctx = mp.get_context("spawn")
-        self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_writer_process, args=(child, str(self.path), self.storage, self.version),
-                                 name="bag writer", daemon=True)
+        self._conn, child = Pipe()
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parents[2])  # the folder holding shoulder_ros
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        code = "import sys; from shoulder_ros.bag.writer import _writer_child; _writer_child(sys.argv[1:])"
         try:
-            self._proc.start()
+            self._proc = subprocess.Popen(
+                [sys.executable, "-c", code, str(child.fileno()), str(self.path), self.storage, str(self.version)],
+                pass_fds=(child.fileno(),), env=env, stdin=subprocess.DEVNULL)
         except OSError as err:
+            self._conn.close()
             raise OutputError(f"cannot start the process writing {self.shown_as}: {err.strerror or err}") from err
         finally:
             child.close()
         return self
+
+    def _wait(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` seconds for the writer process to end; whether it has."""
+        import subprocess
+
+        try:
+            self._proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return False
+        return True
+
+    @property
+    def running(self) -> bool:
+        """Whether the writer process is still running."""
+        return self._proc is not None and self._proc.poll() is None
 
     def __enter__(self) -> "ProcessBagWriter":
         return self.open()
@@ -450,8 +481,8 @@ class ProcessBagWriter:
         try:
             kind, payload = self._conn.recv()
         except (OSError, EOFError):
-            self._proc.join(timeout=5.0)
-            raise OutputError(f"the process writing {self.shown_as} ended (exit code {self._proc.exitcode})") from None
+            self._wait(5.0)
+            raise OutputError(f"the process writing {self.shown_as} ended (exit code {self._proc.returncode})") from None
         if kind == "closed":
             return None
         if isinstance(payload, OSError):
@@ -466,7 +497,7 @@ class ProcessBagWriter:
         except BaseException:
             self.abort()
             raise
-        self._proc.join()
+        self._proc.wait()
         self._conn.close()
         self._closed = True
 
@@ -474,13 +505,12 @@ class ProcessBagWriter:
         if self._proc is None or self._closed:
             return
         with contextlib.suppress(Exception):
-            if self._proc.is_alive():
+            if self.running:
                 self._conn.send(("a",))
         with contextlib.suppress(Exception):
-            self._proc.join(timeout=10.0)
-            if self._proc.is_alive():
-                self._proc.terminate()
-                self._proc.join(timeout=5.0)
+            if not self._wait(10.0):
+                self._proc.kill()
+                self._wait(5.0)
         with contextlib.suppress(Exception):
             self._conn.close()
         self._closed = True
