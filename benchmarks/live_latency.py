@@ -17,8 +17,9 @@ only this machine. Same figures as ``shoulder-stability bench --part live``.
 ``--topic-costs`` measures what each per-sample output topic costs (:func:`bench_topic_costs`):
 the node at one rate (1 kHz) with every topic, with only the contact force and the flag, with
 each topic switched off in turn and with none (``output_topics``), a subscriber in this process
-on every topic published, then the relay; a topic's cost is the node's CPU per sample with every
-topic minus that without it.
+on every topic published, the configurations in turn for several rounds, then the relay; a
+topic's cost is the node's CPU per processed sample with every topic minus that without it
+(median over the rounds).
 
 The publisher and the relay are this file too, run as child processes
 (``python benchmarks/live_latency.py live-publisher|live-relay ...``).
@@ -308,6 +309,13 @@ def _live_run(rx: _Receiver, rate_hz: float, duration_s: float, env: dict, work:
         keys = ("received", "processed", "rejected", "lost_from_stamp_gaps", "published_samples",
                 "compute_time_p50_ms", "compute_time_p99_ms", "output_errors")
         res["node"] = {k: d.get(k) for k in keys}
+        try:
+            processed = int(d.get("processed"))
+        except (TypeError, ValueError):
+            processed = 0
+        cpu = res["server_cpu_per_sample_s"]
+        # per sample processed: a node that lost samples did less work, not the same work faster
+        res["server_cpu_per_processed_s"] = None if cpu is None or processed <= 0 else cpu * published / processed
     res["kept_up"] = bool(res["dropped"] == 0 and (rx.latency_topic is None
                                                    or res["latency"]["median"] <= KEPT_UP_MEDIAN_S))
     return res
@@ -413,18 +421,19 @@ def _output_topics_arg(topics) -> str:
     return "output_topics:=[" + ", ".join(topics) + "]"
 
 
-def bench_topic_costs(rate_hz: float = 1000.0, duration_s: float = 10.0, *, rounds: int = 1, relay: bool = True,
+def bench_topic_costs(rate_hz: float = 1000.0, duration_s: float = 10.0, *, rounds: int = 3, relay: bool = True,
                       node_args=(), domain_id: int | None = None, workdir=None, configurations=None) -> dict:
     """What each per-sample output topic costs the node at ``rate_hz``: CPU per sample, latency, losses.
 
-    For each of :func:`topic_configurations` (``rounds`` times, in the same order each round) a
-    fresh node (``output_topics`` set with ``-p``, plus ``node_args``; a namespace of its own, so
-    that the previous node's graph entries never match) and a receiver in this process that
-    subscribes to every topic the node publishes (raw bytes, reliable, as a consumer of each
-    would: a publish without a subscriber costs less) run one :func:`_live_run`. The node's CPU
-    per sample comes from /proc of its process over the run; latency from the first stamped
-    topic published (the contact force when it is). Then the relay at the same rate. ``costs``:
-    each topic's cost, the mean CPU per sample with every topic minus the mean without it.
+    One node per configuration of :func:`topic_configurations` (``output_topics`` set with
+    ``-p``, plus ``node_args``; each in a namespace of its own), all started at once and left
+    idle between their runs. Then ``rounds`` times, the configurations in turn (so that a change
+    of the machine's load spreads over all of them): a receiver in this process subscribes to
+    every topic the node publishes (raw bytes, reliable, as a consumer of each would: a publish
+    without a subscriber costs less), and one :func:`_live_run` of ``duration_s``. The node's CPU
+    comes from /proc of its process over the run, per sample it processed (its diagnostics);
+    latency from the first stamped topic published (the contact force when it is). Then the relay
+    at the same rate. ``costs``: :func:`topic_costs`.
     """
     import rclpy  # noqa: PLC0415
     from rclpy.context import Context  # noqa: PLC0415
@@ -442,35 +451,42 @@ def bench_topic_costs(rate_hz: float = 1000.0, duration_s: float = 10.0, *, roun
     rclpy.init(context=context)
     result = {"domain_id": domain_id, "rate_hz": rate_hz, "duration_s": duration_s, "rounds": rounds,
               "node_args": list(node_args), "runs": [], "relay": [], "load_before": load_average()}
+    nodes = []
     try:
         def start(program_args, name):
             log = open(work / f"{name}.log", "w")
             proc = subprocess.Popen([sys.executable, *program_args], env=env, stdout=log, stderr=subprocess.STDOUT)
             return proc, log
 
-        k = 0
+        for k, (label, topics) in enumerate(configurations, start=1):
+            ns = f"/topics{k}"
+            proc, log = start(["-m", "shoulder_ros.node.stability_node", "--ros-args", "-r", f"__ns:={ns}",
+                               "-p", _output_topics_arg(topics), "-p", "diagnostics_period_s:=0.5", *node_args],
+                              f"node_{k}")
+            nodes.append((label, list(topics), ns, proc, log, f"node_{k}"))
         for round_ in range(rounds):
-            for label, topics in configurations:
-                k += 1
-                ns = f"/topics{k}"
-                name = f"node_{k}"
-                node, log = start(["-m", "shoulder_ros.node.stability_node", "--ros-args", "-r", f"__ns:={ns}",
-                                   "-p", _output_topics_arg(topics), *node_args], name)
+            for label, topics, ns, proc, log, name in nodes:
+                if proc.poll() is not None:
+                    raise RuntimeError(f"stability_node ({label}) ended (exit {proc.returncode}):\n"
+                                       + _log_tail(work / f"{name}.log"))
                 rx = _Receiver(context, f"{ns}/stability_node", {f"{ns}/{t}": TOPICS[t] for t in topics})
                 try:
-                    if not rx.spin_until(lambda: rx.matched() and rx.diagnostics is not None, 60.0):
-                        raise RuntimeError(f"stability_node ({label}) did not come up within 60 s:\n"
+                    if not rx.spin_until(lambda: rx.matched() and rx.diagnostics is not None, 120.0):
+                        raise RuntimeError(f"stability_node ({label}) did not come up within 120 s:\n"
                                            + _log_tail(work / f"{name}.log"))
-                    run = _live_run(rx, rate_hz, duration_s, env, work, True, seed=1, server_pid=node.pid,
+                    run = _live_run(rx, rate_hz, duration_s, env, work, True, seed=1, server_pid=proc.pid,
                                     namespace=ns)
                 finally:
                     rx.close()
-                    _stop(node)
-                    log.close()
-                run.update(label=label, output_topics=list(topics), round=round_ + 1,
+                run.update(label=label, output_topics=topics, round=round_ + 1,
                            latency_topic=None if rx.latency_topic is None else rx.latency_topic[len(ns) + 1:],
                            received_per_topic={t[len(ns) + 1:]: n for t, n in rx.counts.items()})
                 result["runs"].append(run)
+    finally:
+        for _, _, _, proc, log, _ in nodes:
+            _stop(proc)
+            log.close()
+    try:
         if relay:
             proc, log = start([PROGRAM, "live-relay"], "relay")
             rx = _Receiver(context, "/bench_relay")
@@ -493,28 +509,41 @@ def bench_topic_costs(rate_hz: float = 1000.0, duration_s: float = 10.0, *, roun
     return result
 
 
-def topic_costs(runs) -> dict:
-    """Per-topic cost from the runs of :func:`bench_topic_costs` [s of node CPU per sample].
+def _cpu_per_processed(run):
+    """The server's CPU per sample it processed [s] (its diagnostics), else per sample published."""
+    cpu = run.get("server_cpu_per_processed_s")
+    return run.get("server_cpu_per_sample_s") if cpu is None else cpu
 
-    ``per_topic``: mean CPU per sample with every topic minus the mean without the topic, with
-    the spread of the runs (max - min of each configuration, over the rounds); ``all_minus_none``:
-    what publishing every topic costs against none; ``sum_per_topic`` for comparison.
+
+def topic_costs(runs) -> dict:
+    """Per-topic cost from the runs of :func:`bench_topic_costs` [s of node CPU per processed sample].
+
+    ``cpu_median`` and ``cpu_range`` (min, max) of each configuration over the rounds;
+    ``per_topic``: for each round, CPU with every topic minus CPU without the topic, the median
+    over the rounds (``per_topic_range``: min and max of those differences);
+    ``all_minus_none``: the same for every topic against none; ``sum_per_topic`` for comparison.
     """
-    by = {}
+    by, rounds = {}, {}
     for r in runs:
-        cpu = r.get("server_cpu_per_sample_s")
+        cpu = _cpu_per_processed(r)
         if cpu is not None:
             by.setdefault(r["label"], []).append(cpu)
-    mean = {k: float(np.mean(v)) for k, v in by.items()}
-    spread = {k: float(np.max(v) - np.min(v)) for k, v in by.items()}
-    out = {"cpu_mean": mean, "cpu_spread": spread, "per_topic": {}}
-    if "all" not in mean:
-        return out
-    for label in mean:
-        if label.startswith("without "):
-            out["per_topic"][label[len("without "):]] = mean["all"] - mean[label]
-    if "none" in mean:
-        out["all_minus_none"] = mean["all"] - mean["none"]
+            rounds.setdefault(r.get("round", 1), {})[r["label"]] = cpu
+    out = {"cpu_median": {k: float(np.median(v)) for k, v in by.items()},
+           "cpu_range": {k: (float(np.min(v)), float(np.max(v))) for k, v in by.items()},
+           "per_topic": {}, "per_topic_range": {}}
+    labels = [k for k in by if k.startswith("without ")] + (["none"] if "none" in by else [])
+    for label in labels:
+        diffs = [rr["all"] - rr[label] for rr in rounds.values() if "all" in rr and label in rr]
+        if not diffs:
+            continue
+        key = label[len("without "):] if label.startswith("without ") else None
+        if key is None:
+            out["all_minus_none"] = float(np.median(diffs))
+            out["all_minus_none_range"] = (float(np.min(diffs)), float(np.max(diffs)))
+        else:
+            out["per_topic"][key] = float(np.median(diffs))
+            out["per_topic_range"][key] = (float(np.min(diffs)), float(np.max(diffs)))
     out["sum_per_topic"] = float(sum(out["per_topic"].values()))
     return out
 
@@ -526,34 +555,40 @@ def topic_cost_lines(results: dict) -> list[str]:
         return []
     out = [f"[topic costs] stability_node at {tc['rate_hz']:g} Hz, {tc['duration_s']:g} s per run, {tc['rounds']} "
            f"round(s); a subscriber on every topic published (load {tc['load_before']} -> {tc.get('load_after')})",
-           f"  {'output_topics':44s} {'round':>5s} {'CPU/sample':>11s} {'latency median':>15s} {'p99':>9s} "
+           f"  {'output_topics':40s} {'round':>5s} {'CPU/sample':>11s} {'latency median':>15s} {'p99':>10s} "
            f"{'dropped':>8s} {'lost':>5s}  latency on"]
 
     def row(label, r, round_="", who=None):
-        cpu = r.get("server_cpu_per_sample_s")
+        cpu = _cpu_per_processed(r)
         lat = r["latency"]
         node = r.get("node") or {}
-        lat_s = "-" if r.get("latency_topic", CONTACT_TOPIC) is None else ms(lat["median"]).strip()
-        p99_s = "-" if r.get("latency_topic", CONTACT_TOPIC) is None else ms(lat["p99"]).strip()
+        stamped = r.get("latency_topic", CONTACT_TOPIC) is not None
+        lat_s = ms(lat["median"]).strip() if stamped else "-"
+        p99_s = ms(lat["p99"]).strip() if stamped else "-"
         dropped = r.get("dropped_any_topic", r.get("dropped"))
-        return (f"  {label:44s} {round_!s:>5s} {'-' if cpu is None else f'{cpu * 1e3:.3f} ms':>11s} {lat_s:>15s} "
-                f"{p99_s:>9s} {'-' if dropped is None else dropped:>8} {node.get('lost_from_stamp_gaps', '-'):>5}  "
+        return (f"  {label:40s} {round_!s:>5s} {'-' if cpu is None else f'{cpu * 1e3:.3f} ms':>11s} {lat_s:>15s} "
+                f"{p99_s:>10s} {'-' if dropped is None else dropped:>8} {node.get('lost_from_stamp_gaps', '-'):>5}  "
                 f"{who or r.get('latency_topic') or '-'}")
 
-    for r in tc["runs"]:
+    for r in sorted(tc["runs"], key=lambda r: (r.get("round", 1), 0)):
         out.append(row(r["label"], r, r.get("round", "")))
     for r in tc["relay"]:
         out.append(row("relay (computes nothing)", r, "", "its WrenchStamped"))
     c = tc.get("costs") or {}
+    if c.get("cpu_median"):
+        out.append("  median over the rounds (CPU per processed sample, min - max):")
+        for label, v in c["cpu_median"].items():
+            lo, hi = c["cpu_range"][label]
+            out.append(f"    {label:40s} {v * 1e3:.3f} ms  ({lo * 1e3:.3f} - {hi * 1e3:.3f})")
     if c.get("per_topic"):
-        out.append("  cost of each topic (CPU per sample with every topic minus without it; spread: max - min "
-                   "of a configuration over the rounds):")
+        out.append("  cost of each topic (per round: CPU with every topic minus without it; median over the rounds, "
+                   "min - max):")
         for t, v in c["per_topic"].items():
-            spread = c["cpu_spread"].get("without " + t, 0.0)
-            out.append(f"    {t:34s} {v * 1e6:7.0f} us   (spread without it {spread * 1e6:.0f} us)")
+            lo, hi = c["per_topic_range"][t]
+            out.append(f"    {t:34s} {v * 1e6:6.0f} us  ({lo * 1e6:.0f} - {hi * 1e6:.0f})")
+        lo, hi = c.get("all_minus_none_range", (float("nan"), float("nan")))
         out.append(f"    sum of the seven: {c['sum_per_topic'] * 1e6:.0f} us; every topic against none: "
-                   f"{c.get('all_minus_none', float('nan')) * 1e6:.0f} us; spread of 'all': "
-                   f"{c['cpu_spread'].get('all', 0) * 1e6:.0f} us")
+                   f"{c.get('all_minus_none', float('nan')) * 1e6:.0f} us ({lo * 1e6:.0f} - {hi * 1e6:.0f})")
     return out
 
 
@@ -723,8 +758,8 @@ def main(argv=None) -> int:
                    help="instead: what each output topic costs (output_topics: all, contact force and flag, each "
                         "switched off in turn, none; then the relay) at --cost-rate")
     p.add_argument("--cost-rate", type=float, default=1000.0, metavar="HZ", help="rate of --topic-costs (1000)")
-    p.add_argument("--rounds", type=int, default=1, metavar="N",
-                   help="--topic-costs: times each configuration runs, in turn (default 1)")
+    p.add_argument("--rounds", type=int, default=3, metavar="N",
+                   help="--topic-costs: times each configuration runs, in turn (default 3)")
     a = p.parse_args(argv)
     if a.duration <= 0 or any(r <= 0 for r in a.rates + a.search) or a.cost_rate <= 0:
         p.error("rates and --duration must be positive")
