@@ -288,11 +288,12 @@ PROCESS_BATCH = 2048
 
 def writer_process_useful() -> bool:
     """Whether a second process writing the bag can run beside this one: this is the main
-    process (not one of several workers, which keep every core busy already) of a machine with
-    more than one core."""
+    process (not one of several workers, which keep every core busy already) of a POSIX machine
+    (the pipe's descriptor is handed to the writer process) with more than one core."""
     import multiprocessing as mp
 
-    return (os.cpu_count() or 1) > 1 and mp.parent_process() is None and not mp.current_process().daemon
+    return (os.name == "posix" and (os.cpu_count() or 1) > 1 and mp.parent_process() is None
+            and not mp.current_process().daemon)
 
 
 def _writer_child(argv) -> None:
