@@ -152,7 +152,8 @@ class ProcessOptions:
             raise ValueError(f"chunk_samples (--chunk) must be a whole number of samples in [1, 100000], "
                              f"got {quote(self.chunk_samples)}")
         if not (self.writer_process is None or isinstance(self.writer_process, bool)):
-            raise ValueError(f"writer_process must be true, false or none (when it pays), got {quote(self.writer_process)}")
+            raise ValueError(f"writer_process must be true, false or none (when it pays), "
+                             f"got {quote(self.writer_process)}")
         if self.version not in VERSIONS:
             raise ValueError(f"bag version (--bag-version) must be 8 or 9, got {quote(self.version)}")
         return dataclasses.replace(self, **out)
@@ -564,7 +565,8 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                                 emit(ev[2] if isinstance(ev[2], Rejection) else chunk.output(ev[2]), ev[1])
                         pending.clear()
                         return
-                    rows = [(abs_topic[rel], buf) for rel, buf in encoded if rel in abs_topic]
+                    # each topic's bytes at once; a sample's message is a slice of them
+                    rows = [(abs_topic[rel], buf.tobytes(), buf.shape[1]) for rel, buf in encoded if rel in abs_topic]
                     logs = []
                     for ev in pending:
                         if ev[0] == "copy":
@@ -582,8 +584,8 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                             except MessageBuildError:  # as per sample: the sample is not published
                                 emit(chunk.output(k), log_ns)
                                 continue
-                        for topic, buf in rows:
-                            writer.write(topic, log_ns, buf[k].tobytes())
+                        for topic, data, size in rows:
+                            writer.write(topic, log_ns, data[k * size:(k + 1) * size])
                         if marker is not None:
                             writer.write(markers_topic, log_ns, marker)
                             summary_markers[0] += 1

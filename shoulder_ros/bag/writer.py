@@ -297,7 +297,7 @@ def writer_process_useful() -> bool:
 
 
 def _writer_child(argv) -> None:
-    """Entry of the writer process: ``argv`` is the descriptor of its end of the pipe, the bag path, storage, version."""
+    """Entry of the writer process; ``argv``: its end of the pipe (a descriptor), the bag path, storage, version."""
     from multiprocessing.connection import Connection
 
     fd, path, storage, version = argv
@@ -483,7 +483,8 @@ class ProcessBagWriter:
             kind, payload = self._conn.recv()
         except (OSError, EOFError):
             self._wait(5.0)
-            raise OutputError(f"the process writing {self.shown_as} ended (exit code {self._proc.returncode})") from None
+            raise OutputError(f"the process writing {self.shown_as} ended "
+                              f"(exit code {self._proc.returncode})") from None
         if kind == "closed":
             return None
         if isinstance(payload, OSError):
