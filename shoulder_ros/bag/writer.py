@@ -296,69 +296,9 @@ def writer_process_useful() -> bool:
             and not mp.current_process().daemon)
 
 
-def _writer_child(argv) -> None:
-    """Entry of the writer process; ``argv``: its end of the pipe (a descriptor), the bag path, storage, version."""
-    from multiprocessing.connection import Connection
-
-    fd, path, storage, version = argv
-    _writer_process(Connection(int(fd)), path, storage, int(version))
-
-
-def _writer_process(conn, path: str, storage: str, version: int) -> None:
-    """The writer process: a rosbags Writer fed by the messages sent on ``conn``, until close or abort.
-
-    Messages: ("t", topic, msgtype, msgdef, digest, qos) adds a connection (numbered in order),
-    ("b", [(connection number, log time, bytes), ...]) writes, ("c",) closes and answers
-    ("closed", None), ("a",) aborts. Any failure is answered ("error", exception) and aborts;
-    so does the end of the parent (end of file on ``conn``).
-    """
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the run (and aborts this one)
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
-    writer = None
-    try:
-        writer = Writer(Path(path), version=version,
-                        storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3)
-        writer.open()
-        conns = []
-        while True:
-            try:
-                msg = conn.recv()
-            except EOFError:  # the parent is gone
-                break
-            kind = msg[0]
-            if kind == "b":
-                write = writer.write
-                for i, log_ns, raw in msg[1]:
-                    write(conns[i], log_ns, raw)
-            elif kind == "t":
-                _, topic, msgtype, msgdef, digest, qos = msg
-                conns.append(writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=digest,
-                                                   offered_qos_profiles=qos))
-            elif kind == "c":
-                w, writer = writer, None
-                w.close()
-                conn.send(("closed", None))
-                return
-            else:  # "a"
-                break
-    except BaseException as err:  # noqa: BLE001 - every failure goes to the parent
-        try:
-            conn.send(("error", err))
-        except Exception:  # noqa: BLE001 - an exception that does not pickle: its text
-            with contextlib.suppress(Exception):
-                conn.send(("error", RuntimeError(f"{type(err).__name__}: {err}")))
-    finally:
-        if writer is not None:
-            with contextlib.suppress(Exception):
-                writer.abort()
-        conn.close()
-
-
 class ProcessBagWriter:
-    """:class:`BagWriter`'s interface, the bag written by a second process (rosbags' Writer there).
+    """:class:`BagWriter`'s interface, the bag written by a second process (rosbags' Writer there,
+    :mod:`shoulder_ros.bag.writer_process`).
 
     ``write`` keeps the message and hands the writer process ``PROCESS_BATCH`` of them at a
     time through a pipe (which blocks when the writer process lags, so little is held), so this
@@ -392,20 +332,23 @@ class ProcessBagWriter:
         self._closed = False
 
     def open(self) -> "ProcessBagWriter":
-        # a new interpreter running _writer_child (not multiprocessing's spawn, which would run
-        # the caller's main script again), importing this very package
+        # a new interpreter running writer_process.py by its path (not multiprocessing's spawn,
+        # which would run the caller's main script again, nor an import of this package); this
+        # package on its path all the same, for unpickling anything of it
         import subprocess
         import sys
         from multiprocessing.connection import Pipe
 
         self._conn, child = Pipe()
         env = dict(os.environ)
-        root = str(Path(__file__).resolve().parents[2])  # the folder holding shoulder_ros
+        here = Path(__file__).resolve()
+        root = str(here.parents[2])  # the folder holding shoulder_ros
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        code = "import sys; from shoulder_ros.bag.writer import _writer_child; _writer_child(sys.argv[1:])"
+        code = "import runpy, sys; sys.argv = sys.argv[1:]; runpy.run_path(sys.argv[0], run_name='__main__')"
         try:
             self._proc = subprocess.Popen(
-                [sys.executable, "-c", code, str(child.fileno()), str(self.path), self.storage, str(self.version)],
+                [sys.executable, "-c", code, str(here.with_name("writer_process.py")), str(child.fileno()),
+                 str(self.path), self.storage, str(self.version)],
                 pass_fds=(child.fileno(),), env=env, stdin=subprocess.DEVNULL)
         except OSError as err:
             self._conn.close()
