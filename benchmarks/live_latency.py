@@ -545,15 +545,50 @@ def topic_costs(runs) -> dict:
             out["per_topic"][key] = float(np.median(diffs))
             out["per_topic_range"][key] = (float(np.min(diffs)), float(np.max(diffs)))
     out["sum_per_topic"] = float(sum(out["per_topic"].values()))
+    out["fit"] = _fit_topic_costs(runs)
     return out
+
+
+def _fit_topic_costs(runs) -> dict | None:
+    """Least squares over every run: CPU per sample = a base of its round + the sum of the costs of
+    its topics. Uses all the configurations at once (also the contact force and flag, and none),
+    so each cost rests on more runs than one difference; ``stderr`` from the residuals.
+    """
+    from shoulder_ros.outputs import TOPICS  # noqa: PLC0415
+
+    topics = list(TOPICS)
+    rows = [(r.get("round", 1), set(r["output_topics"]), _cpu_per_processed(r)) for r in runs
+            if "output_topics" in r and _cpu_per_processed(r) is not None]
+    rounds = sorted({k for k, _, _ in rows})
+    X = np.array([[float(k == j) for j in rounds] + [float(t in chosen) for t in topics] for k, chosen, _ in rows])
+    y = np.array([cpu for _, _, cpu in rows])
+    if X.size == 0 or np.linalg.matrix_rank(X) < X.shape[1] or len(y) <= X.shape[1]:
+        return None
+    beta = np.linalg.lstsq(X, y, rcond=None)[0]
+    resid = y - X @ beta
+    s2 = float(resid @ resid) / (len(y) - X.shape[1])
+    se = np.sqrt(np.diag(s2 * np.linalg.inv(X.T @ X)))
+    n = len(rounds)
+    return {"base_per_round": [float(b) for b in beta[:n]], "per_topic": dict(zip(topics, map(float, beta[n:]))),
+            "stderr": dict(zip(topics, map(float, se[n:]))), "residual_sd": float(np.sqrt(s2)), "runs": len(y)}
 
 
 def topic_cost_lines(results: dict) -> list[str]:
     """The report lines of :func:`bench_topic_costs` in ``results["topic_costs"]`` (none without it)."""
+    out = []
+    pc = results.get("publish_costs")
+    if pc:
+        out.append(f"[publish costs] each topic's build + encode + publish alone at {pc['rate_hz']:g} Hz, "
+                   f"{pc['samples']} samples x {pc['rounds']} rounds, a subscriber in another process "
+                   f"(baseline without a topic {pc['baseline_median'] * 1e6:.0f} us per sample):")
+        for t, v in pc["per_topic"].items():
+            lo, hi = pc["range"][t]
+            out.append(f"    {t:34s} {v * 1e6:6.0f} us  ({lo * 1e6:.0f} - {hi * 1e6:.0f})")
+        out.append(f"    sum of the seven: {sum(pc['per_topic'].values()) * 1e6:.0f} us")
     tc = results.get("topic_costs")
     if not tc:
-        return []
-    out = [f"[topic costs] stability_node at {tc['rate_hz']:g} Hz, {tc['duration_s']:g} s per run, {tc['rounds']} "
+        return out
+    out += [f"[topic costs] stability_node at {tc['rate_hz']:g} Hz, {tc['duration_s']:g} s per run, {tc['rounds']} "
            f"round(s); a subscriber on every topic published (load {tc['load_before']} -> {tc.get('load_after')})",
            f"  {'output_topics':40s} {'round':>5s} {'CPU/sample':>11s} {'latency median':>15s} {'p99':>10s} "
            f"{'dropped':>8s} {'lost':>5s}  latency on"]
@@ -589,7 +624,138 @@ def topic_cost_lines(results: dict) -> list[str]:
         lo, hi = c.get("all_minus_none_range", (float("nan"), float("nan")))
         out.append(f"    sum of the seven: {c['sum_per_topic'] * 1e6:.0f} us; every topic against none: "
                    f"{c.get('all_minus_none', float('nan')) * 1e6:.0f} us ({lo * 1e6:.0f} - {hi * 1e6:.0f})")
+    fit = c.get("fit")
+    if fit:
+        out.append(f"  cost of each topic, least squares over all {fit['runs']} runs (a base per round + the costs of "
+                   f"the topics published; residual sd {fit['residual_sd'] * 1e6:.0f} us):")
+        for t, v in fit["per_topic"].items():
+            out.append(f"    {t:34s} {v * 1e6:6.0f} us  +- {fit['stderr'][t] * 1e6:.0f}")
+        out.append("    base (no per-sample topic) per round: "
+                   + ", ".join(f"{b * 1e3:.3f} ms" for b in fit["base_per_round"]))
+    lossy = [r for r in tc["runs"] if (r.get("node") or {}).get("lost_from_stamp_gaps") not in (None, "0")]
+    if lossy:
+        out.append(f"  {len(lossy)} of {len(tc['runs'])} runs lost samples (the node fell behind by more than its "
+                   "queue): their CPU per processed sample includes the receipt of the samples lost")
     return out
+
+
+def bench_publish_costs(rate_hz: float = 1000.0, samples: int = 2000, rounds: int = 5,
+                        domain_id: int | None = None) -> dict:
+    """Each topic's build, encode and publish alone, as the node does them, paced at ``rate_hz``.
+
+    A child process computes ``samples`` outputs of the default model once, then, ``rounds``
+    times and the topics in turn, builds, encodes (the node's CDR writer) and publishes each
+    sample's message of one topic (``outputs.sample_messages`` with that topic; none for the
+    baseline) on a publisher of the node's QoS, measuring its own CPU time (every thread, DDS
+    included). This process subscribes to every topic (raw), so each publish reaches a
+    subscriber in another process. ``per_topic``: CPU per sample with the topic minus the
+    baseline, median over the rounds (``range``: min and max). No solve is timed, so the
+    machine's load disturbs these figures less than the node's own.
+    """
+    import rclpy  # noqa: PLC0415
+    from rclpy.context import Context  # noqa: PLC0415
+
+    from shoulder_ros.outputs import TOPICS  # noqa: PLC0415
+
+    if domain_id is None:
+        domain_id = 102 + os.getpid() % 100
+    env = _child_env(domain_id)
+    work = Path(tempfile.mkdtemp(prefix="shoulder_bench_publish_"))
+    saved = _use_domain(domain_id)
+    context = Context()
+    rclpy.init(context=context)
+    ns = "/publish_costs"
+    try:
+        rx = _Receiver(context, f"{ns}/none", {f"{ns}/{t}": ty for t, ty in TOPICS.items()})
+        out = work / "costs.json"
+        with open(work / "child.log", "w") as log:
+            child = subprocess.Popen([sys.executable, PROGRAM, "publish-costs", "--rate-hz", repr(float(rate_hz)),
+                                      "--samples", str(samples), "--rounds", str(rounds), "--namespace", ns,
+                                      "--out", str(out)], env=env, stdout=log, stderr=subprocess.STDOUT)
+            try:
+                rx.spin_until(lambda: child.poll() is not None, 600.0 + 2 * rounds * 8 * samples / rate_hz)
+            finally:
+                _stop(child)
+                rx.close()
+        if child.returncode != 0 or not out.exists():
+            raise RuntimeError(f"the publish-cost process failed (exit {child.returncode}):\n"
+                               + _log_tail(work / "child.log"))
+        result = json.loads(out.read_text())
+    finally:
+        context.try_shutdown()
+        _restore_env(saved)
+        shutil.rmtree(work, ignore_errors=True)
+    base = result["cpu_per_sample"]["none"]
+    per, rng = {}, {}
+    for t in TOPICS:
+        d = [a - b for a, b in zip(result["cpu_per_sample"][t], base)]
+        per[t], rng[t] = float(np.median(d)), (float(np.min(d)), float(np.max(d)))
+    result.update(per_topic=per, range=rng, baseline_median=float(np.median(base)), rate_hz=rate_hz,
+                  received=dict(rx.counts))
+    return result
+
+
+def _publish_costs(argv) -> int:
+    """Child process of :func:`bench_publish_costs`."""
+    import rclpy  # noqa: PLC0415
+    from rclpy.event_handler import PublisherEventCallbacks  # noqa: PLC0415
+
+    from shoulder_ros import outputs  # noqa: PLC0415
+    from shoulder_ros.model import ShoulderModel  # noqa: PLC0415
+    from shoulder_ros.model.stream import StabilityStream, StreamOutput  # noqa: PLC0415
+    from shoulder_ros.node.messages import message_class  # noqa: PLC0415
+    from shoulder_ros.node.stability_node import OUTPUT_QOS, StabilityNode  # noqa: PLC0415
+
+    p = argparse.ArgumentParser(prog="publish-costs")
+    p.add_argument("--rate-hz", type=float, required=True)
+    p.add_argument("--samples", type=int, required=True)
+    p.add_argument("--rounds", type=int, required=True)
+    p.add_argument("--namespace", required=True)
+    p.add_argument("--out", required=True)
+    a = p.parse_args(argv)
+    model = ShoulderModel.from_config()
+    stream = StabilityStream(model)
+    _, q = varied_motion(a.samples, a.rate_hz, seed=1)
+    period_ns = round(1e9 / a.rate_hz)
+    outs = [o for k, row in enumerate(q.tolist()) if isinstance(
+        o := stream.process(1_700_000_000_000_000_000 + k * period_ns, list(DEFAULT_JOINT_NAMES), row, []),
+        StreamOutput)]
+    mode = model.settings.load_sharing_mode
+    rclpy.init()
+    node = rclpy.create_node("bench_publish_costs", namespace=a.namespace)
+    pubs = {t: node.create_publisher(message_class(ty), t, OUTPUT_QOS,
+                                     event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+            for t, ty in outputs.TOPICS.items()}
+    enc = {ty: StabilityNode._encoder(ty) for ty in set(outputs.TOPICS.values())}
+    deadline = time.monotonic() + 60.0
+    while not all(pub.get_subscription_count() >= 1 for pub in pubs.values()):
+        if time.monotonic() > deadline:
+            print("no subscriber on every topic within 60 s", file=sys.stderr)
+            return 1
+        time.sleep(0.01)
+    time.sleep(0.5)
+    cpu = {"none": [], **{t: [] for t in outputs.TOPICS}}
+    period = 1.0 / a.rate_hz
+    for _ in range(a.rounds):
+        for label in cpu:
+            topics = () if label == "none" else (label,)
+            start = time.monotonic()
+            c0 = time.process_time()
+            for k, o in enumerate(outs):
+                wait = start + k * period - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+                msgs = [(pubs[t], enc[ty](f))
+                        for t, ty, f in outputs.sample_messages(o, "glenoid", mode, model, topics)]
+                for pub, m in msgs:
+                    pub.publish(m)
+            cpu[label].append((time.process_time() - c0) / len(outs))
+            time.sleep(0.2)  # the subscriber catches up before the next topic
+    Path(a.out).write_text(json.dumps({"samples": len(outs), "rounds": a.rounds, "cpu_per_sample": cpu}))
+    time.sleep(0.5)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
 
 
 def _live_publisher(argv) -> int:
@@ -743,6 +909,8 @@ def main(argv=None) -> int:
         return _live_publisher(argv[1:])
     if argv[:1] == ["live-relay"]:
         return _live_relay(argv[1:])
+    if argv[:1] == ["publish-costs"]:
+        return _publish_costs(argv[1:])
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rates", type=float, nargs="+", default=list(LIVE_RATES), metavar="HZ")
     p.add_argument("--duration", type=float, default=SIZES["full"]["live_duration_s"], metavar="S",
@@ -757,6 +925,9 @@ def main(argv=None) -> int:
     p.add_argument("--topic-costs", action="store_true",
                    help="instead: what each output topic costs (output_topics: all, contact force and flag, each "
                         "switched off in turn, none; then the relay) at --cost-rate")
+    p.add_argument("--publish-costs", action="store_true",
+                   help="only each topic's build, encode and publish, paced at --cost-rate, with a subscriber in "
+                        "this process (part of --topic-costs)")
     p.add_argument("--cost-rate", type=float, default=1000.0, metavar="HZ", help="rate of --topic-costs (1000)")
     p.add_argument("--rounds", type=int, default=3, metavar="N",
                    help="--topic-costs: times each configuration runs, in turn (default 3)")
@@ -768,7 +939,11 @@ def main(argv=None) -> int:
     if a.topic_costs:
         res = {"machine": machine(),
                "topic_costs": bench_topic_costs(a.cost_rate, a.duration, rounds=a.rounds, relay=not a.no_relay,
-                                                node_args=a.node_arg)}
+                                                node_args=a.node_arg),
+               "publish_costs": bench_publish_costs(a.cost_rate)}
+        return finish(res, a.json, (topic_cost_lines,))
+    if a.publish_costs:
+        res = {"machine": machine(), "publish_costs": bench_publish_costs(a.cost_rate)}
         return finish(res, a.json, (topic_cost_lines,))
     res = {"machine": machine(),
            "live": bench_live(a.rates, a.duration, search=() if a.no_search else a.search, relay=not a.no_relay,
