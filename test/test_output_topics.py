@@ -173,7 +173,9 @@ def test_a_node_with_no_per_sample_topic_keeps_markers_diagnostics_and_counters(
     node, feeder, pub, col = start(executor, ros_context, spin_until,
                                    {"output_topics": [], "diagnostics_period_s": 0.1, "marker_rate_hz": 1000.0})
     assert node.get_parameter("output_topics").value == []
-    assert node.describe_parameter("output_topics").type == ParameterType.PARAMETER_STRING_ARRAY
+    described = node.describe_parameter("output_topics")
+    assert described.type == ParameterType.PARAMETER_STRING_ARRAY and described.read_only
+    assert described.additional_constraints.startswith("distinct names among glenohumeral/contact_force, ")
     graph = {}
     assert spin_until(executor, lambda: graph.update(_published_by_node(col.node)) or len(graph) >= 2, 10.0)
     assert set(graph) == {"/glenohumeral/markers", "/diagnostics"}

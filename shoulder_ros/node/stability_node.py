@@ -106,6 +106,8 @@ def _descriptor(spec: ParamSpec, locked: bool = False) -> ParameterDescriptor:
         d.additional_constraints = 'male or female'
     elif spec.name == 'joint_names':
         d.additional_constraints = 'three distinct non-empty names'
+    elif spec.name == 'output_topics':
+        d.additional_constraints = 'distinct names among ' + ', '.join(outputs.TOPICS) + ' (may be empty)'
     elif spec.name == 'preset':
         d.additional_constraints = ', '.join(PRESETS)
     return d
