@@ -70,6 +70,7 @@ def bench_bag(n: int = 100000, rate_hz: float = 1000.0, *, workdir=None, csv: bo
             el = time.perf_counter() - t0
             out["runs"][name] = {"seconds": el, "samples_per_s": summary.processed / el,
                                  "cpu_s": time.process_time() - c0,  # this process's (not a writer process's)
+                                 "writer_process": summary.writer_process,
                                  "processed": summary.processed, "rejected": summary.rejected,
                                  "messages_written": sum(summary.written.values()),
                                  "output_mb": sum(f.stat().st_size for f in out_bag.rglob("*") if f.is_file()) / 2**20,
@@ -263,8 +264,9 @@ def report_lines(results: dict) -> list[str]:
             out.append(f"[bag] bag process ({name.replace('_', '-')}) of {g['samples']} samples: {r['seconds']:.2f} s, "
                        f"{r['samples_per_s']:.0f} samples/s ({r['processed']} processed, {r['rejected']} rejected, "
                        f"{r['messages_written']} messages written, {r.get('output_mb', float('nan')):.0f} MB; "
-                       f"CPU of this process {r.get('cpu_s', float('nan')):.2f} s; "
-                       f"resident memory {r.get('rss_start_mb', float('nan')):.0f} MB at the start, "
+                       f"CPU of this process {r.get('cpu_s', float('nan')):.2f} s"
+                       + (", the bag written by a second process; " if r.get("writer_process") else "; ")
+                       + f"resident memory {r.get('rss_start_mb', float('nan')):.0f} MB at the start, "
                        f"peak {r.get('rss_peak_mb', float('nan')):.0f} MB)")
         if "solve_batch" in g:
             out.append(f"[bag] solve_batch of {g['solve_batch']['samples']} of the same samples: "

@@ -63,6 +63,9 @@ def test_bag_process_with_the_writer_process(tmp_path, batch):
                       csv=tmp_path / "ref.csv")
     got = process_bag(inp, tmp_path / "got", ProcessOptions(batch=batch, chunk_samples=64, writer_process=True),
                       csv=tmp_path / "got.csv")
+    assert got.writer_process and not ref.writer_process
+    assert got.lines()[-1].endswith("the bag written by a second process")
+    ref.writer_process = True  # the one difference
     assert_same_summary(ref, got)
     assert ref.written == got.written and sum(got.written.values()) > 3000
     stats = compare_bags(tmp_path / "ref", tmp_path / "got", set(read_bag(inp)))  # compute times differ
@@ -110,13 +113,24 @@ def test_a_failure_of_the_writer_process_is_an_error_of_the_run(tmp_path):
     w.abort()
 
 
-def test_abort_ends_the_writer_process_and_options_are_checked(tmp_path):
+def test_abort_ends_the_writer_process_and_options_are_checked(tmp_path, monkeypatch):
     w = ProcessBagWriter(tmp_path / "out").open()
     w.add_topic("/a", "std_msgs/msg/Bool")
     w.write("/a", 1, b"\x00\x01\x00\x00\x01")
     w.abort()
     assert not w.running
     w.abort()  # twice: nothing more
+    from shoulder_ros.bag.writer import writer_process_useful
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)  # a second process pays when it has a core to itself
+    monkeypatch.setattr(os, "getloadavg", lambda: (2.5, 2.0, 2.0))
+    assert writer_process_useful()
+    monkeypatch.setattr(os, "getloadavg", lambda: (3.5, 2.0, 2.0))
+    assert not writer_process_useful()
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert not writer_process_useful()
+    monkeypatch.undo()
     with pytest.raises(ValueError, match="writer_process must be true, false or none"):
         ProcessOptions(writer_process="yes").validated()
     with pytest.raises(ValueError, match="batch must be a positive number"):

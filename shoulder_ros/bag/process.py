@@ -118,8 +118,8 @@ class ProcessOptions:
     chunk_samples: int = 1024  # samples per chunk of the batch path
     #: write the output bag in a second process (:class:`~shoulder_ros.bag.writer.ProcessBagWriter`,
     #: the same file): None (the default) when it pays, i.e. for the batch path of an input of at
-    #: least WRITER_PROCESS_MESSAGES messages in the main process of a machine with more than one
-    #: core; True: always; False: never
+    #: least WRITER_PROCESS_MESSAGES messages in the main process of a machine with a core to spare
+    #: (:func:`~shoulder_ros.bag.writer.writer_process_useful`); True: always; False: never
     writer_process: bool | None = None
 
     def validated(self) -> "ProcessOptions":
@@ -232,6 +232,7 @@ class ProcessSummary:
     bag_duration_s: float = 0.0
     elapsed_s: float = 0.0
     recovered: str | None = None  # what was read of an unfinished or damaged input file
+    writer_process: bool = False  # the output bag was written by a second process (ProcessBagWriter)
 
     @property
     def processed(self) -> int:
@@ -270,7 +271,8 @@ class ProcessSummary:
                    f"{self.zero_stamps} zero stamps (log time used), {self.infeasible_solves} infeasible solves, "
                    f"{self.failed_solves} failed, {self.unstable_samples} unstable samples")
         rate = self.processed / self.elapsed_s if self.elapsed_s > 0 else 0.0
-        out.append(f"  took {self.elapsed_s:.2f} s ({rate:.0f} samples/s)")
+        out.append(f"  took {self.elapsed_s:.2f} s ({rate:.0f} samples/s)"
+                   + (", the bag written by a second process" if self.writer_process else ""))
         return out
 
 
@@ -453,6 +455,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
             second = opts.writer_process
             if second is None:
                 second = opts.batch and total >= WRITER_PROCESS_MESSAGES and writer_process_useful()
+            summary.writer_process = bool(second)
             writer = (ProcessBagWriter if second else BagWriter)(
                 bag_out.path, storage=opts.storage, version=opts.version, store=store, shown_as=bag_out.final).open()
             try:

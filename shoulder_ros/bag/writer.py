@@ -289,11 +289,20 @@ PROCESS_BATCH = 2048
 def writer_process_useful() -> bool:
     """Whether a second process writing the bag can run beside this one: this is the main
     process (not one of several workers, which keep every core busy already) of a POSIX machine
-    (the pipe's descriptor is handed to the writer process) with more than one core."""
+    (the pipe's descriptor is handed to the writer process) with more than one core, and the
+    load of the last minute leaves one of them free. Writing through the pipe costs more CPU in
+    all than writing here (the messages are pickled and read again), so the second process
+    pays only when it has a core of its own."""
     import multiprocessing as mp
 
-    return (os.name == "posix" and (os.cpu_count() or 1) > 1 and mp.parent_process() is None
-            and not mp.current_process().daemon)
+    cores = os.cpu_count() or 1
+    if os.name != "posix" or cores < 2 or mp.parent_process() is not None or mp.current_process().daemon:
+        return False
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # no load figure: the cores count alone
+        return True
+    return load <= cores - 1.0
 
 
 class ProcessBagWriter:
