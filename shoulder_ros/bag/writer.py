@@ -317,7 +317,9 @@ class ProcessBagWriter:
     :class:`~shoulder_ros.bag.errors.OutputError` naming ``shown_as``; :meth:`abort` (or the end
     of this process) ends the writer process and leaves an incomplete bag, as :class:`BagWriter`
     does. Worth it for long bags on a machine with a free core (:func:`writer_process_useful`):
-    starting the process takes a few tenths of a second.
+    in all it takes more CPU than :class:`BagWriter` (every message is pickled here and read
+    again there, and the process takes about 0.2 s of CPU to start), so it is faster only when
+    the writer process has a core to itself.
     """
 
     def __init__(self, path, *, storage: str = "mcap", version: int = 8, store=None, shown_as=None,
