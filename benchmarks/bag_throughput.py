@@ -169,7 +169,8 @@ def _bag_stages(bag, n: int, params: dict, chunk: int) -> dict:
     for e in encoded:
         if e is None:
             raise RuntimeError("the chunk encoder refused a chunk of the benchmark")
-        raw.extend([[(rel, buf[k].tobytes()) for rel, buf in e] for k in range(len(e[0][1]))])
+        rows = [(rel, buf.tobytes(), buf.shape[1]) for rel, buf in e]  # as bag process: a slice per message
+        raw.extend([[(rel, data[k * size:(k + 1) * size]) for rel, data, size in rows] for k in range(len(e[0][1]))])
     us["encode"] = (time.perf_counter() - t0) / n * 1e6
     del encoded
     m_ = min(n, 2000)  # the per-sample dictionaries, for comparison
