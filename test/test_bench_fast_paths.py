@@ -10,7 +10,6 @@ anything it does not take as it is.
 from __future__ import annotations
 
 import math
-import struct
 import time
 
 import numpy as np
@@ -111,8 +110,9 @@ def test_values_the_fast_writer_does_not_take_go_through_the_checked_path():
             codec.serialize(ty, fields)
     # non-finite values on request (test inputs only)
     assert codec.serialize(ty, {"x": math.inf}, finite=False) == _checked(ty, {"x": math.inf}, finite=False)
-    # an integer out of its type's range fails as before (rosbags' serialiser raises struct.error)
-    with pytest.raises(struct.error):
+    # an integer out of its type's range is refused naming the field (not rosbags' bare struct.error)
+    with pytest.raises(codec.MessageBuildError,
+                       match=r"Header\.stamp\.sec must be an integer in \[-2147483648, 2147483647\] \(int32\), got 1099511627776"):
         codec.serialize("std_msgs/msg/Header", {"stamp": {"sec": 2**40}})
 
 
