@@ -290,11 +290,11 @@ def test_a_sample_rejected_after_its_solve_replays_the_chunk_through_the_stream(
     # rejected after their solve and do not become the stream's last stamp, so a repeat of
     # their stamp is solved (not a duplicate). The chunk with them is replayed sample by sample.
     class Fragile(ShoulderModel):
-        def _mass_properties(self, hl, batch, ef=None):
-            mp = super()._mass_properties(hl, batch, ef)
+        def _mass_properties(self, st, m, hl, ef=None):
+            mp = super()._mass_properties(st, m, hl, ef)
             bad = np.asarray(hl) > 3.0
             if np.any(bad):
-                return type(mp)(np.where(bad, np.nan, mp.mass) if batch else float("nan"), mp.com, mp.inertia)
+                return type(mp)(np.where(bad, np.nan, mp.mass) if m.batch else float("nan"), mp.com, mp.inertia)
             return mp
 
     def model():

@@ -14,8 +14,10 @@ import math
 import threading
 import time
 import weakref
+from types import SimpleNamespace
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,8 +35,9 @@ from .rotations import (angular_velocity_from_yxy, axis_rotation, matrix_from_yx
 from .stability import (StabilityMonitor, StabilityState, force_angles, inside_region, locus, monitored,
                         region_polygon)
 from .validation import ConfigError, read_yaml
-from .vec3 import ARRAY, FLOAT, add, mtm, mtv, mv, rows
-from .wrapping import MusclePaths, muscle_paths, path_components
+from .forms import MANY, ONE
+from .vec3 import ARRAY, FLOAT, add, mtm, mtv, mv, rows, sub
+from .wrapping import MusclePaths, muscle_paths
 
 __all__ = ["ShoulderModel", "Result", "SolverState", "SolveRecord"]
 
@@ -165,12 +168,55 @@ def _elbow(value, batch_n=None):
 
 
 def _sample_layout(n_muscles: int, n_groups: int):
-    """Slices of the single array holding the numbers of one sample: the twelve vectors of
-    ``_kernel`` (3 each, the three loci 2 each), then forces, lengths, the two balance angles
-    (M each), the muscle directions (3 M), the group forces, moments (3 G each) and loci (2 G),
-    and nine scalars."""
-    sizes = (3,) * 9 + (2,) * 3 + (n_muscles,) * 4 + (3 * n_muscles, 3 * n_groups, 3 * n_groups, 2 * n_groups, 9)
+    """Slices of the one array that holds every number of a sample (the last axis for a batch),
+    in the order :meth:`.forms.ONE.gather` writes them: the twelve vectors of the measures stage
+    (3 each, the three loci 2 each), nine scalars (the contact force's magnitude, its two angles,
+    the margin, the moment residual, the three demands, the capacity used), then forces,
+    lengths, the two balance angles (M each), the muscle directions (3 M), the group forces,
+    moments (3 G each) and loci (2 G)."""
+    sizes = (3,) * 9 + (2,) * 3 + (9,) + (n_muscles,) * 4 + (3 * n_muscles, 3 * n_groups, 3 * n_groups, 2 * n_groups)
     return tuple((sum(sizes[:i]), sum(sizes[:i + 1])) for i in range(len(sizes)))
+
+
+class _Joint(NamedTuple):
+    """The girdle and joint rotations of the sample(s), in rows (:meth:`ShoulderModel._stage_girdle`)."""
+    R_ts: tuple  # R_thorax_scapula
+    R_tc: tuple | None  # R_thorax_clavicle (None: at rest)
+    R_sh: tuple  # R_scapula_humerus (glenohumeral)
+    R_gh: tuple  # R_glenoid_humerus
+
+
+class _Paths(NamedTuple):
+    """The muscle paths (:meth:`ShoulderModel._stage_paths`), per muscle in the form's kind (:mod:`.forms`)."""
+    length: object  # m
+    wrapped: np.ndarray  # bool
+    mom: object  # r x d per unit force, humerus frame [m] (per muscle, in the form's kind)
+    dg: object  # unit line of action on the humerus, glenoid frame (likewise)
+    A: object  # (3, M) N m per unit activation, humerus frame (three lists; (N, 3, M) for a batch)
+
+
+class _Sharing(NamedTuple):
+    """The load sharing (:meth:`ShoulderModel._stage_load_sharing`); of the samples' shape."""
+    act: np.ndarray  # (..., M) F / F_max
+    status: object  # SolveStatus value(s)
+    resid: object  # N m
+    qp_solves: object
+    feasible: np.ndarray  # bool: the force can be kept in the stability region
+    demand: np.ndarray  # (..., 3) Pa^2: the demand, its cuff and deltoid shares
+    capacity: np.ndarray  # anterior capacity used
+    capacity_feasible: np.ndarray  # bool
+
+
+class _Resultants(NamedTuple):
+    """Forces and resultants, glenoid frame (:meth:`ShoulderModel._stage_resultants`)."""
+    forces: np.ndarray  # (..., M) N
+    group_f: list  # per group, the form's components [N]
+    group_m: list  # per group [N m] about the joint centre
+    contact: tuple  # the contact force, the form's components [N]
+    cuff_f: tuple
+    cuff_m: tuple
+    delt_f: tuple
+    delt_m: tuple
 
 
 def _as_slice(idx):
@@ -239,7 +285,7 @@ class SolveRecord:
         rg = np.empty(len(self.region))
         for i, args in enumerate(self.region):
             t0 = time.perf_counter()
-            model._region_one(st, *args)
+            model._region_stage(st, *args)
             rg[i] = time.perf_counter() - t0
         return ls, rg
 
@@ -293,7 +339,17 @@ class SolverState:
         return self.solver.osqp_solves
 
     def share(self, A, D):
-        """Load sharing of many samples: A (N, 3, n), D (N, 3) -> (act, status, residual, qp_solves)."""
+        """Load sharing -> (act, status, residual, qp_solves): one sample, A (3, n) (or three
+        lists), D (3,), with :attr:`solver` (its warm start; recorded when recording); or many,
+        A (N, 3, n), D (N, 3) (or three (N, 1) columns), vectorised, or sample by sample in order
+        with :attr:`solver` when :attr:`in_order`."""
+        if not isinstance(A, np.ndarray) or A.ndim == 2:
+            r = self.solver.solve(A, D)
+            if self.record is not None:
+                self.record.load_sharing.append((np.array(A, dtype=float), np.array(D, dtype=float), int(r.qp_solves)))
+            return r.a, int(r.status), r.residual, r.qp_solves
+        if isinstance(D, tuple):
+            D = np.hstack(D)
         if not self.in_order:
             return solve_many(self.solver, A, D)
         N, _, m = A.shape
@@ -360,6 +416,9 @@ class ShoulderModel:
         for k, idx in enumerate(self.muscle_groups.values()):
             for i in idx:
                 self._group_of[i] = k
+        self._groups = [np.array(v) for v in self.muscle_groups.values()]
+        self._group_cuff = self.group_names.index("rotator_cuff")
+        self._group_deltoid = self.group_names.index("deltoid")
         self._cuff_sl = _as_slice(self.muscle_groups["rotator_cuff"])
         self._delt_sl = _as_slice(self.muscle_groups["deltoid"])
         self._layout = _sample_layout(n, len(self.group_names))
@@ -399,6 +458,9 @@ class ShoulderModel:
         self._origin_rows = [tuple(o) for o in self._origins.tolist()]
         self._insertion_rows = [tuple(i) for i in self._insertions.tolist()]
         self._fmax_list = self.max_forces.tolist()
+        #: the constants of the kernel in each form's kind (:mod:`.forms`), by ``form.batch``
+        self._form_constants = {False: SimpleNamespace(origins=self._origin_rows, fmax=self._fmax_list),
+                                True: SimpleNamespace(origins=self._origin_c, fmax=self.max_forces)}
         # the elbow: forearm insertions turn about its axis (none without an elbow block)
         self._forearm = tuple(getattr(anatomy, "forearm_lines", ()))
         elbow = getattr(anatomy, "elbow", None)
@@ -499,7 +561,7 @@ class ShoulderModel:
         Rs = rows(R_ts.reshape(-1, 3, 3), True)
         Rc = None if R_thorax_clavicle is None else rows(np.asarray(R_thorax_clavicle, float).reshape(-1, 3, 3), True)
         c = None if Rc is None else self._girdle_rhythm.joint_centre_rows(Rs, Rc, self._girdle, ARRAY)
-        o = self._origins_scapula(ARRAY, Rs, Rc, c)
+        o = self._origins_scapula(MANY, Rs, Rc, c)
         return np.stack(o, -1).reshape(shape + (len(self.muscle_names), 3))
 
     def insertions_at(self, elbow_flexion=None) -> np.ndarray:
@@ -634,10 +696,10 @@ class ShoulderModel:
             p = flexed_hand_point(self.anatomy.arm, ef) if batch else self._elbow_rows(st, ef)[1]
             if batch:  # samples at 0: the straight arm's point itself
                 p = np.where((ef == 0.0)[:, None], self.default_external_point, p)
-        m = ARRAY if batch else FLOAT
         col = (lambda v: tuple(np.asarray(v, float)[:, i][:, None] for i in range(3))) if batch else \
             (lambda v: tuple(np.asarray(v, float).tolist()))
-        res = self._kernel(st, m, rows(state.R_thorax_humerus, batch), rows(state.R_thorax_scapula, batch),
+        res = self._kernel(st, MANY if batch else ONE, rows(state.R_thorax_humerus, batch),
+                           rows(state.R_thorax_scapula, batch),
                            col(state.omega), col(state.alpha), np.asarray(state.humerothoracic, float),
                            hl[:, None] if batch else float(hl),
                            None if F is None else (col(np.broadcast_to(F, (n, 3))) if batch else tuple(F.tolist())),
@@ -676,7 +738,7 @@ class ShoulderModel:
     def _solve_rows(self, st, own_state, t0, R, w, a, angles, hl, F, M, p, ef) -> Result:
         """One sample through the float kernel: R_thorax_humerus as rows, the arm's angular velocity
         and acceleration in the humerus frame, the rhythm applied by the kernel."""
-        res = self._kernel(st, FLOAT, R, None, w, a, np.asarray(angles, float), hl,
+        res = self._kernel(st, ONE, R, None, w, a, np.asarray(angles, float), hl,
                            None if F is None else tuple(float(x) for x in F),
                            None if M is None else tuple(float(x) for x in M),
                            tuple(float(x) for x in p), ef)
@@ -744,253 +806,192 @@ class ShoulderModel:
         res.compute_time = np.full(len(t), (time.perf_counter() - t0) / len(t))
         return res
 
-    # -- the physics, written once for one sample (floats) or many (arrays) -------------------
-    def _kernel(self, st, m, R_th, R_ts, w, al, q_ht, hl, F_e, M_e, p_e, ef=None) -> Result:
-        """Everything after the kinematic state. ``st``: the :class:`SolverState`; ``m`` is the backend of :mod:`.vec3`.
+    # -- the physics: one implementation for one sample or many --------------------------------
+    #
+    # Each stage below is written once over a form ``f`` (:mod:`.forms`): ``f.m`` gives the
+    # elementary functions of a sample's numbers (floats for one sample, (N, 1) columns for N),
+    # and the form's methods map per-muscle expressions over the muscles and combine them.
+    def _kernel(self, st, f, R_th, R_ts, w, al, q_ht, hl, F_e, M_e, p_e, ef=None) -> Result:
+        """Everything after the kinematic state, in named stages: the girdle and joint rotations,
+        the muscle paths, the inverse dynamics, the load sharing (with the mode, the stability
+        demand and the capacity), the resultants, the stability measures.
 
-        One sample: 3-vector components are floats and each muscle is evaluated with floats
-        (the fastest form in Python). Many samples: components are (N, 1) arrays and muscle
-        quantities (N, 6) arrays, evaluated at once. The expressions are the same.
+        ``st``: the :class:`SolverState`; ``f``: the form (:data:`.forms.ONE`, :data:`.forms.MANY`).
+        ``R_th``: R_thorax_humerus (rows); ``R_ts``: the tracked R_thorax_scapula, or None for the
+        rhythm's; ``w``, ``al``: the arm's angular velocity and acceleration (humerus frame);
+        ``q_ht``: the humerothoracic angles reported; ``hl``: hand load [kg]; ``F_e``, ``M_e`` (or
+        None), ``p_e``: the external load and its point (humerus frame); ``ef``: the elbow
+        flexion [rad] or None.
         """
-        batch = m.batch
-        an = self.anatomy
-        if R_ts is None:  # the rhythm: scapula, and the clavicle (None: at rest)
-            R_ts, R_tc = self._girdle_rhythm.girdle_rows(R_th, m)
-        else:  # tracked scapula: the clavicle follows the rhythm's rule
-            R_tc = self._girdle_rhythm.clavicle_for_tracked_scapula_rows(R_th, R_ts, m)
-        R_sh = mtm(R_ts, R_th)
-        R_gh = mtm(self._R_sg_rows, R_sh)  # humerus -> glenoid
-        fmax = self.max_forces
-        # muscle paths over the head sphere, humerus frame (origins: o_h = R_sh^T o_s)
-        if not self._all_scapula:
-            c = None if R_tc is None else self._girdle_rhythm.joint_centre_rows(R_ts, R_tc, self._girdle, m)
-            origins_s = self._origins_scapula(m, R_ts, R_tc, c)
-        if batch:
-            Os = self._origin_c if self._all_scapula else origins_s
-            O = tuple(R_sh[0][k] * Os[0] + R_sh[1][k] * Os[1] + R_sh[2][k] * Os[2] for k in range(3))
-            ins = self._insertion_c
-            if ef is not None and self._forearm and np.any(ef != 0.0):
-                flexed = self.insertions_at(ef)
-                ins = tuple(np.ascontiguousarray(flexed[..., k]) for k in range(3))
-            length, wrapped, d, _, mom, _ = path_components(O, ins, self._centre_c, an.head_radius)
-            dg = mv(R_gh, d)
-            A = np.stack([mom[0] * fmax, mom[1] * fmax, mom[2] * fmax], 1)
-        else:
-            paths = [path_components(mtv(R_sh, o), i, self._centre_c, an.head_radius, FLOAT)
-                     for o, i in zip(self._origin_rows if self._all_scapula else origins_s,
-                                     self._insertion_rows if not ef else self._elbow_rows(st, ef)[0])]
-            length = [p[0] for p in paths]
-            wrapped = np.array([p[1] for p in paths])
-            d = [p[2] for p in paths]
-            mom = [p[4] for p in paths]
-            dg = [mv(R_gh, x) for x in d]
-            A = [[mj[k] * fj for mj, fj in zip(mom, self._fmax_list)] for k in range(3)]
-        # inverse dynamics (humerus frame)
-        g = mtv(R_th, self._g_c)
-        if batch:
-            mp = self._mass_properties(hl, True, ef)
-        else:  # cached in the state for a stream's repeated (load, elbow angle)
-            key = hl if not ef else (hl, ef)
-            if key != st.mp_cache[0]:
-                st.mp_cache = (key, self._mass_properties(hl, False, ef))
-            mp = st.mp_cache[1]
-        D = required_moment(mp, w, al, g, F_e, M_e, p_e)
-        f0 = force_offset(mp, w, al, g, F_e)  # the contact force not carried by the muscles
-        # load sharing, then the resultants (glenoid frame)
-        CUFF, DELT = self._cuff_sl, self._delt_sl
-        n_mus = len(self.muscle_names)
-        if batch:
-            Dn = np.hstack(D)
-            act, status, resid, qps = st.share(A, Dn)
-            n_s = act.shape[0]
-            feas = np.ones(n_s, dtype=bool)
-            demand = np.zeros((n_s, 3))
-            if self._needs_region or self._with_capacity:  # the contact force is C a + f0g (glenoid frame)
-                C = np.stack([dg[0] * fmax, dg[1] * fmax, dg[2] * fmax], 1)
-                f0g = np.hstack(mv(R_gh, f0))
-            if self._needs_region:
-                # samples whose paper solution already keeps the force inside need nothing more
-                f_paper = np.einsum("nij,nj->ni", C, act) + f0g
-                outside = (f_paper @ self._G.T).min(axis=1) < -self._tol_feasible * self._body_weight
-                feas[status > SolveStatus.BOUNDED] = False
-                todo = np.flatnonzero(outside & (status <= SolveStatus.BOUNDED))
-                H = np.einsum("kj,njm->nkm", self._G, C[todo]) / self._body_weight
-                h = -(f0g[todo] @ self._G.T) / self._body_weight
-                for i, n in enumerate(todo):
-                    act[n], feas[n], demand[n], resid[n], extra = self._region_solve(st, act[n], resid[n], A[n],
-                                                                                     Dn[n], H[i], h[i])
-                    qps[n] += extra
-            demand = tuple(demand[:, k][:, None] for k in range(3))
-            capacity = np.zeros((n_s, 1))
-            cap_feas = np.ones((n_s, 1), dtype=bool)
-            if self._with_capacity:
-                fib = None if self._fibres is None else \
-                    self._fibres.factors(length, np.moveaxis(np.asarray(R_sh, dtype=float)[..., 0], -1, 0))
-                capacity[:, 0], cap_feas[:, 0], extra = self._capacity_many(st, A, Dn, C, f0g, fib)
-                qps += extra
-            forces = act * fmax
-            fsum = lambda comps, sl: tuple((forces[:, sl] * x[:, sl]).sum(axis=1, keepdims=True) for x in comps)  # noqa: E731
-            dirs_g = np.stack(dg, -1)
-            total = fsum(dg, slice(None))
-            cuff_f, delt_f = fsum(dg, CUFF), fsum(dg, DELT)
-            cuff_m, delt_m = mv(R_gh, fsum(mom, CUFF)), mv(R_gh, fsum(mom, DELT))
-            grp = [np.array(v) for v in self.muscle_groups.values()]
-            grp_f = [fsum(dg, g) for g in grp]
-            grp_m = [mv(R_gh, fsum(mom, g)) for g in grp]
-        else:
-            r = st.solver.solve(A, D)
-            act, status, resid, qps = r.a, int(r.status), r.residual, r.qp_solves
-            if st.record is not None:
-                st.record.load_sharing.append((np.array(A, dtype=float), np.array(D, dtype=float), int(qps)))
-            fl = [a * f for a, f in zip(act.tolist(), self._fmax_list)]
-            feas, demand = True, (0.0, 0.0, 0.0)
-            if self._needs_region or self._with_capacity:  # the contact force is C a + f0g (glenoid frame)
-                f0g = mv(R_gh, f0)
-                C = np.array([[v[k] * fj for v, fj in zip(dg, self._fmax_list)] for k in range(3)])
-            capacity, cap_feas = 0.0, True
-            if self._with_capacity:
-                capacity, cap_feas, extra = self._capacity(st, np.asarray(A, dtype=float), np.asarray(D, dtype=float), C,
-                                                           f0g, None if self._fibres is None else
-                                                           self._fibres.factors(length, R_sh))
-                qps += extra
-            if self._needs_region:
-                f_paper = [f0g[k] + sum(f * v[k] for f, v in zip(fl, dg)) for k in range(3)]
-                if st.record is not None:
-                    st.record.region.append(tuple(np.copy(x) if isinstance(x, np.ndarray) else x
-                                                  for x in (act, status, resid, A, D, C, f0g, f_paper)))
-                act2, feas, demand, resid, extra = self._region_one(st, act, status, resid, A, D, C, f0g, f_paper)
-                qps += extra
-                if act2 is not act:
-                    act = act2
-                    fl = [a * f for a, f in zip(act.tolist(), self._fmax_list)]
-            dirs_g = dg
-            # resultants of the muscle groups, in one pass
-            G = len(self.group_names)
-            sums_f = [[0.0] * 3 for _ in range(G)]
-            sums_m = [[0.0] * 3 for _ in range(G)]
-            for gi, f, v, mo in zip(self._group_of, fl, dg, mom):
-                sf, sm = sums_f[gi], sums_m[gi]
-                sf[0] += f * v[0]
-                sf[1] += f * v[1]
-                sf[2] += f * v[2]
-                sm[0] += f * mo[0]
-                sm[1] += f * mo[1]
-                sm[2] += f * mo[2]
-            grp_f = [tuple(x) for x in sums_f]
-            grp_m = [mv(R_gh, tuple(x)) for x in sums_m]
-            gi_d, gi_c = self.group_names.index("deltoid"), self.group_names.index("rotator_cuff")
-            delt_f, cuff_f, delt_m, cuff_m = grp_f[gi_d], grp_f[gi_c], grp_m[gi_d], grp_m[gi_c]
-            total = grp_f[0]
-            for x in grp_f[1:]:
-                total = add(total, x)
-        f_g = add(total, mv(R_gh, f0))
-        # stability measures
-        rg = an.glenoid.radius
-        bsa = self._bsa
+        joint = self._stage_girdle(f, R_th, R_ts)
+        paths = self._stage_paths(st, f, joint, ef)
+        D, f0 = self._stage_dynamics(st, f, R_th, w, al, hl, F_e, M_e, p_e, ef)
+        share = self._stage_load_sharing(st, f, joint, paths, D, f0)
+        res = self._stage_resultants(f, joint, paths, share, f0)
+        return self._stage_measures(f, joint, paths, share, res, w, al, D, q_ht, hl)
 
+    def _stage_girdle(self, f, R_th, R_ts) -> "_Joint":
+        """Kinematics: R_thorax_scapula (the rhythm's, or the tracked one) and R_thorax_clavicle
+        (None: at rest), then the glenohumeral rotations R_scapula_humerus and R_glenoid_humerus."""
+        if R_ts is None:
+            R_ts, R_tc = self._girdle_rhythm.girdle_rows(R_th, f.m)
+        else:  # tracked scapula: the clavicle follows the rhythm's rule
+            R_tc = self._girdle_rhythm.clavicle_for_tracked_scapula_rows(R_th, R_ts, f.m)
+        R_sh = mtm(R_ts, R_th)
+        return _Joint(R_ts, R_tc, R_sh, mtm(self._R_sg_rows, R_sh))
+
+    def _stage_paths(self, st, f, j: "_Joint", ef) -> "_Paths":
+        """Muscle paths over the head sphere, humerus frame [m]: lengths, wrapping, unit lines of
+        action d on the humerus and their moments r x d about the joint centre; d in the glenoid
+        frame; A = (r x d) F_max [N m] (humerus frame: the moment balance A a = D)."""
+        kc = self._form_constants[f.batch]
+        if self._all_scapula:
+            origins = kc.origins
+        else:  # thorax and clavicle origins move with the girdle
+            c = None if j.R_tc is None else self._girdle_rhythm.joint_centre_rows(j.R_ts, j.R_tc, self._girdle, f.m)
+            origins = self._origins_scapula(f, j.R_ts, j.R_tc, c)
+        length, wrapped, d, mom = f.paths(j.R_sh, origins, self._insertions_for(st, f, ef), self._centre_c,
+                                          self.anatomy.head_radius)
+        return _Paths(length, wrapped, mom, f.rotate(j.R_gh, d), f.matrix(mom, kc.fmax))
+
+    def _stage_dynamics(self, st, f, R_th, w, al, hl, F_e, M_e, p_e, ef):
+        """Inverse dynamics, humerus frame: the moment D [N m] the muscles must supply about the
+        joint centre, and the force f0 [N] on the joint that the muscles do not carry."""
+        g = mtv(R_th, self._g_c)
+        mp = self._mass_properties(st, f, hl, ef)
+        return required_moment(mp, w, al, g, F_e, M_e, p_e), force_offset(mp, w, al, g, F_e)
+
+    def _stage_load_sharing(self, st, f, j: "_Joint", p: "_Paths", D, f0) -> "_Sharing":
+        """Load sharing: the activations a = F / F_max with A a = D of the paper's minimum squared
+        stress (:meth:`SolverState.share`), then the load-sharing mode and the stability demand
+        (:meth:`_region_stage`) and the anterior capacity used (:meth:`_capacity_stage`), each
+        with its QP solves counted. Where the mode, the demand or the capacity need the contact
+        force, it is C a + f0g in the glenoid frame, C = d F_max."""
+        act, status, resid, qps = st.share(p.A, D)
+        feas, demand, capacity, cap_feas = f.nothing_more(act.shape[:-1])
+        if self._needs_region or self._with_capacity:
+            C = f.array(f.matrix(p.dg, self._form_constants[f.batch].fmax))
+            f0g, A, Dv = f.array(mv(j.R_gh, f0)), f.array(p.A), f.array(D)
+            if self._needs_region:
+                act, feas, demand, resid, extra = self._region_stage(st, act, status, resid, A, Dv, C, f0g)
+                qps = qps + extra
+            if self._with_capacity:
+                fib = None if self._fibres is None else self._fibres.factors(p.length, f.as_matrix(j.R_sh))
+                capacity, cap_feas, extra = self._capacity_stage(st, A, Dv, C, f0g, fib)
+                qps = qps + extra
+        return _Sharing(act, status, resid, qps, feas, demand, capacity, cap_feas)
+
+    def _stage_resultants(self, f, j: "_Joint", p: "_Paths", s: "_Sharing", f0) -> "_Resultants":
+        """The muscle forces F = a F_max [N]; the resultant force and moment (about the joint
+        centre) of each muscle group, glenoid frame; the rotator cuff's and the deltoid's; the
+        contact force f = sum F d + f0 (glenoid frame), the force of the humerus on the glenoid."""
+        forces = s.act * self.max_forces
+        group_f = f.group_sums(forces, p.dg, self._group_of, self._groups)
+        group_m = [mv(j.R_gh, x) for x in f.group_sums(forces, p.mom, self._group_of, self._groups)]
+        gc, gd = self._group_cuff, self._group_deltoid
+        return _Resultants(forces, group_f, group_m, add(f.total(group_f), mv(j.R_gh, f0)),
+                           group_f[gc], group_m[gc], group_f[gd], group_m[gd])
+
+    def _stage_measures(self, f, j: "_Joint", p: "_Paths", s: "_Sharing", r: "_Resultants", w, al, D, q_ht,
+                        hl) -> Result:
+        """Stability measures (glenoid frame): the loci of the contact force, the rotator cuff,
+        the deltoid and each group on the glenoid [m]; the force's anterior and superior angles
+        and the anterior margin [rad]; inside the stability region; a valid estimate; the
+        instantaneous state. Then every number of the sample(s) gathered in one array, checked
+        finite at once, the fields views of it."""
+        m = f.m
+        rg, bsa = self.anatomy.glenoid.radius, self._bsa
+        f_g = r.contact
         cv, cx, cy, mag = locus(f_g, rg, m)
-        rv, rx, ry, _ = locus(cuff_f, rg, m)
-        dv, dx, dy, _ = locus(delt_f, rg, m)
-        grp_l = [locus(x, rg, m) for x in grp_f]
+        rv, rx, ry, _ = locus(r.cuff_f, rg, m)
+        dv, dx, dy, _ = locus(r.delt_f, rg, m)
+        grp_l = [locus(x, rg, m) for x in r.group_f]
         ap, si = force_angles(f_g, m)
-        if batch:
-            m_ap, m_si = force_angles((dirs_g[..., 0], dirs_g[..., 1], dirs_g[..., 2]))  # dirs_g: (..., 6, 3)
-        else:
-            angles = [force_angles(x, FLOAT) for x in dirs_g]
-            m_ap, m_si = [a[0] for a in angles], [a[1] for a in angles]
+        m_ap, m_si = f.angles(p.dg)
         margin = bsa["anterior"] - ap
         inside = inside_region(f_g, bsa, m) & cv
+        status = f.col(s.status)
         # a valid estimate: balanced, and the head pressed into the glenoid (not merely hanging from it)
-        valid = ((status[:, None] if batch else status) <= SolveStatus.BOUNDED) & cv & (-f_g[2] >= self._min_compression)
-        feas_c = feas[:, None] if batch else feas
-        unstable = margin < self.settings.threshold
-        if self.settings.stability_measure == "capacity":  # capacity used beyond the threshold
-            unstable = capacity > self.settings.capacity_threshold
-        elif self._mode == "constrained":  # the force is kept inside when possible: infeasibility is the alarm
-            unstable = ~feas_c if batch else not feas_c
-        judged = valid
-        if self.settings.stability_measure == "capacity":  # beyond the capacity is unstable even unbalanced
+        valid = (status <= SolveStatus.BOUNDED) & cv & (-f_g[2] >= self._min_compression)
+        settings = self.settings
+        if settings.stability_measure == "capacity":  # capacity used beyond the threshold, judged even unbalanced
+            unstable = f.col(s.capacity) > settings.capacity_threshold
             judged = valid | unstable
+        else:
+            # the constrained mode keeps the force inside when possible: infeasibility is the alarm
+            unstable = np.logical_not(f.col(s.feasible)) if self._mode == "constrained" else \
+                margin < settings.threshold
+            judged = valid
         state = m.where(judged, m.where(unstable, int(StabilityState.UNSTABLE), int(StabilityState.STABLE)),
                         int(StabilityState.UNKNOWN))
-        gh = yxy_rows(R_sh, m)
-        vectors = (gh, w, al, D, f_g, cuff_f, cuff_m, delt_f, delt_m, (cx, cy), (rx, ry), (dx, dy))
-        scalars = (mag, ap, si, margin, resid, demand[0], demand[1], demand[2], capacity)
-        G = len(self.group_names)
-        if batch:
-            v = [np.hstack(x) for x in vectors]
-            sc = lambda x: np.asarray(x)[:, 0] if np.ndim(x) == 2 else np.asarray(x)  # noqa: E731
-            g_f = np.stack([np.hstack(x) for x in grp_f], 1)
-            g_m = np.stack([np.hstack(x) for x in grp_m], 1)
-            g_l = np.stack([np.hstack((x[1], x[2])) for x in grp_l], 1)
-            g_v = np.hstack([x[0] for x in grp_l])
-            finite = np.all(np.isfinite(np.hstack(v + [forces, length, m_ap, m_si, dirs_g.reshape(len(forces), -1),
-                                                       g_f.reshape(len(forces), -1), g_m.reshape(len(forces), -1),
-                                                       g_l.reshape(len(forces), -1)]
-                                                  + [np.reshape(x, (-1, 1)) for x in scalars])), axis=1)
-        else:
-            # every number of the sample in one array: one finiteness check, and the vector
-            # fields are views of it
-            values = [c for x in vectors for c in x]
-            for x in (fl, length, m_ap, m_si):
-                values.extend(x)
-            for x in dirs_g:
-                values.extend(x)
-            for x in grp_f:
-                values.extend(x)
-            for x in grp_m:
-                values.extend(x)
-            for x in grp_l:
-                values.append(x[1])
-                values.append(x[2])
-            values.extend(scalars)
-            flat = np.array(values)
-            v = [flat[a:b] for a, b in self._layout]
-            forces, length, m_ap, m_si = v[12], v[13], v[14], v[15]
-            dirs_g = v[16].reshape(n_mus, 3)
-            g_f, g_m, g_l = v[17].reshape(G, 3), v[18].reshape(G, 3), v[19].reshape(G, 2)
-            g_v = np.array([x[0] for x in grp_l])
-            finite = bool(np.isfinite(flat).all())
-            sc = lambda x: x  # noqa: E731
+        gh = yxy_rows(j.R_sh, m)
+        vectors = (gh, w, al, D, f_g, r.cuff_f, r.cuff_m, r.delt_f, r.delt_m, (cx, cy), (rx, ry), (dx, dy))
+        dem = s.demand
+        scalars = (mag, ap, si, margin, s.resid, dem[..., 0], dem[..., 1], dem[..., 2], s.capacity)
+        v, finite = f.gather(self._layout, vectors, scalars, (r.forces, p.length, m_ap, m_si), p.dg, r.group_f,
+                             r.group_m, [(x[1], x[2]) for x in grp_l])
+        n_mus, G = len(self.muscle_names), len(self.group_names)
+        lead = s.act.shape[:-1]
+        sc = v[12]
+        mag_, ap_, si_, margin_, resid_, dem_, dem_c, dem_d, cap_ = (sc[..., k] for k in range(9))
+        forces = v[13]
         return Result(
-            humerothoracic=q_ht, glenohumeral=v[0], omega=v[1], alpha=v[2], hand_load_kg=sc(hl),
-            required_moment=v[3], muscle_forces=forces, muscle_stresses=forces / self._pcsa, activations=act,
-            muscle_lengths=length, muscle_wrapped=wrapped, muscle_directions=dirs_g,
-            muscle_anterior_angles=m_ap, muscle_superior_angles=m_si, status=status, moment_residual=resid,
-            saturated=(act >= 1.0 - 1e-9).any(axis=-1), qp_solves=qps, contact_force=v[4],
-            contact_force_magnitude=sc(mag), contact_force_bw=sc(mag / self._body_weight), contact_locus_valid=sc(cv),
-            contact_locus=v[9], anterior_angle=sc(ap), superior_angle=sc(si), anterior_margin=sc(margin),
-            inside_region=sc(inside), rotator_cuff_force=v[5], rotator_cuff_moment=v[6],
-            rotator_cuff_locus_valid=sc(rv), rotator_cuff_locus=v[10], deltoid_force=v[7],
-            deltoid_moment=v[8], deltoid_locus_valid=sc(dv), deltoid_locus=v[11],
-            stability_demand=sc(demand[0]), stability_demand_cuff=sc(demand[1]), stability_demand_deltoid=sc(demand[2]),
-            group_forces=g_f, group_moments=g_m, group_locus_valid=g_v, group_locus=g_l,
-            anterior_capacity=sc(capacity), anterior_capacity_feasible=sc(cap_feas),
-            stability_feasible=sc(feas_c), valid=sc(valid),
-            state=sc(state), finite=finite, compute_time=0.0)
+            humerothoracic=q_ht, glenohumeral=v[0], omega=v[1], alpha=v[2], hand_load_kg=f.field(hl),
+            required_moment=v[3], muscle_forces=forces, muscle_stresses=forces / self._pcsa, activations=s.act,
+            muscle_lengths=v[14], muscle_wrapped=p.wrapped, muscle_directions=v[17].reshape(lead + (n_mus, 3)),
+            muscle_anterior_angles=v[15], muscle_superior_angles=v[16], status=s.status, moment_residual=resid_,
+            saturated=(s.act >= 1.0 - 1e-9).any(axis=-1), qp_solves=s.qp_solves, contact_force=v[4],
+            contact_force_magnitude=mag_, contact_force_bw=mag_ / self._body_weight,
+            contact_locus_valid=f.field(cv), contact_locus=v[9], anterior_angle=ap_, superior_angle=si_,
+            anterior_margin=margin_, inside_region=f.field(inside), rotator_cuff_force=v[5],
+            rotator_cuff_moment=v[6], rotator_cuff_locus_valid=f.field(rv), rotator_cuff_locus=v[10],
+            deltoid_force=v[7], deltoid_moment=v[8], deltoid_locus_valid=f.field(dv), deltoid_locus=v[11],
+            stability_demand=dem_, stability_demand_cuff=dem_c, stability_demand_deltoid=dem_d,
+            group_forces=v[18].reshape(lead + (G, 3)), group_moments=v[19].reshape(lead + (G, 3)),
+            group_locus_valid=f.join([x[0] for x in grp_l]),
+            group_locus=v[20].reshape(lead + (G, 2)),
+            anterior_capacity=cap_, anterior_capacity_feasible=s.capacity_feasible[()],
+            stability_feasible=s.feasible[()], valid=f.field(valid), state=f.field(state),
+            finite=finite, compute_time=0.0)
 
-    def _region_one(self, st, act, status, resid, A, D, C, f0g, f_paper):
-        """The load-sharing mode and the stability demand for one sample.
+    def _region_stage(self, st, act, status, resid, A, D, C, f0g):
+        """The load-sharing mode and the stability demand, for one sample or a leading sample axis.
 
-        ``f_paper``: the contact force of the paper solution ``act`` (glenoid frame); ``A``, ``D``,
-        ``f0g`` may be lists. Returns (activations, region feasible, (demand, cuff share,
-        deltoid share) [Pa^2], moment residual, extra solves); the activations are ``act``
-        itself when the paper solution stands.
+        ``act``, ``status``, ``resid``: the paper solution; ``A`` (..., 3, M), ``D``, ``f0g``
+        (..., 3), ``C`` (..., 3, M). A sample whose balance is impossible (status beyond BOUNDED)
+        cannot be kept inside; one whose paper solution already keeps the force inside needs
+        nothing more; the others go through :meth:`_region_solve`. Returns (activations, region
+        feasible, (demand, cuff share, deltoid share) (..., 3) [Pa^2], moment residual, extra
+        solves), of the samples' shape; the activations are ``act`` itself when no sample changed.
         """
-        zero = (0.0, 0.0, 0.0)
-        if status > SolveStatus.BOUNDED:  # the moment balance itself is impossible
-            return act, False, zero, resid, 0
-        G = self._G
-        if (G @ f_paper).min() >= -self._tol_feasible * self._body_weight:
-            return act, True, zero, resid, 0  # the paper solution already keeps the force inside
-        A, D, f0g = np.asarray(A, dtype=float), np.asarray(D, dtype=float), np.asarray(f0g, dtype=float)
-        return self._region_solve(st, act, resid, A, D, (G @ C) / self._body_weight, -(G @ f0g) / self._body_weight)
+        if st.record is not None:
+            st.record.region.append(tuple(np.copy(x) for x in (act, status, resid, A, D, C, f0g)))
+        lead, n_mus = act.shape[:-1], act.shape[-1]
+        # elementwise products and sums, not matrix products: the same arithmetic for one sample and a batch
+        f_paper = (C * act[..., None, :]).sum(axis=-1) + f0g
+        outside = (f_paper[..., None, :] * self._G).sum(axis=-1).min(axis=-1) < -self._tol_feasible * self._body_weight
+        balanced = np.asarray(status) <= SolveStatus.BOUNDED
+        todo = np.flatnonzero(outside & balanced)
+        n = act.size // n_mus
+        feasible, demand = balanced.reshape(-1), np.zeros((n, 3))
+        resid, extra = np.array(resid, dtype=float).reshape(-1), np.zeros(n, dtype=np.int64)
+        if todo.size:
+            act_f = act.reshape(-1, n_mus).copy()
+            A_f, D_f = A.reshape(-1, 3, n_mus), D.reshape(-1, 3)
+            H = np.einsum("kj,njm->nkm", self._G, C.reshape(-1, 3, n_mus)[todo]) / self._body_weight
+            h = -(f0g.reshape(-1, 3)[todo][:, None, :] * self._G).sum(axis=-1) / self._body_weight
+            for i, k in enumerate(todo.tolist()):
+                act_f[k], feasible[k], demand[k], resid[k], extra[k] = self._region_solve(
+                    st, act_f[k], resid[k], A_f[k], D_f[k], H[i], h[i])
+            act = act_f.reshape(act.shape)
+        return act, feasible.reshape(lead), demand.reshape(lead + (3,)), resid.reshape(lead), extra.reshape(lead)
 
     def _region_solve(self, st, act, resid, A, D, H, h):
         """The mode's solution and the demand for a paper solution ``act`` outside the region.
 
         ``H a >= h`` is the region polygon in normalised forces (see RegionLoadSharing).
-        Returns what :meth:`_region_one` returns.
+        Returns (activations, feasible, demand, moment residual, extra solves) of the sample, as
+        :meth:`_region_stage` does for each.
         """
         solves = 0
         cons = None
@@ -1018,16 +1019,32 @@ class ShoulderModel:
         r = A @ chosen.a - D
         return chosen.a, feasible, demand, float(math.sqrt(r @ r)), solves
 
-    def _mass_properties(self, hl, batch, ef=None):
+    def _mass_properties(self, st, f, hl, ef=None):
         """Mass properties of the arm with a load ``hl`` in the hand and the elbow at ``ef``.
 
-        No elbow angle (None) is the straight arm, as is 0. The kernel keeps the last one-sample
-        value in the solver state.
+        No elbow angle (None) is the straight arm, as is 0. One sample's value (form ``f``) is
+        kept in the solver state ``st`` for the stream's next sample with the same (load, elbow
+        angle).
         """
-        if batch:
+        if f.batch:
             return mass_properties(self.anatomy.arm, hl) if ef is None else \
                 mass_properties(self.anatomy.arm, hl, ef)
-        return mass_properties(self.anatomy.arm, hl) if not ef else self._flexed_arm.properties(hl, ef)
+        key = hl if not ef else (hl, ef)
+        if key != st.mp_cache[0]:
+            st.mp_cache = (key, mass_properties(self.anatomy.arm, hl) if not ef else
+                           self._flexed_arm.properties(hl, ef))
+        return st.mp_cache[1]
+
+    def _insertions_for(self, st, f, ef):
+        """The insertions (humerus frame) in the form's kind: the anatomy's, or with the forearm
+        lines turned about the elbow at ``ef`` [rad] (one sample: kept in the state ``st``; a
+        batch: (N,))."""
+        if not f.batch:
+            return self._insertion_rows if not ef else self._elbow_rows(st, ef)[0]
+        if ef is not None and self._forearm and np.any(ef != 0.0):
+            flexed = self.insertions_at(ef)
+            return tuple(np.ascontiguousarray(flexed[..., k]) for k in range(3))
+        return self._insertion_c
 
     def _elbow_rows(self, st, ef: float):
         """(insertion rows, hand point) with the elbow at ``ef`` [rad], one sample (cached in the state ``st``)."""
@@ -1069,49 +1086,27 @@ class ShoulderModel:
             self._sc = tuple(float(x) for x in self._girdle.sc_joint)
             self._R_tc_rest = rows(self._girdle.R_thorax_clavicle_rest, False)
 
-    def _origins_scapula(self, m, R_ts, R_tc, c):
-        """Muscle origins in the scapula frame at this girdle pose (component form).
+    def _origins_scapula(self, f, R_ts, R_tc, c):
+        """Muscle origins in the scapula frame at this girdle pose, in the form's kind (:mod:`.forms`).
 
         Scapula origins are fixed; thorax origins o (relative to the rest joint centre):
         R_ts^T (o - c); clavicle origins o (relative to the SC joint): R_ts^T (sc + R_tc o - c).
-        One sample: a list of M float triples; a batch: a triple of (N, M) arrays.
         """
         R_tc = self._R_tc_rest if R_tc is None and not self._all_scapula else R_tc
-        if not m.batch:
-            out = []
-            for body, o in self._body_rows:
-                if body == "scapula":
-                    out.append(o)
-                    continue
-                if body == "clavicle":
-                    o = add(self._sc, mv(R_tc, o))
-                if c is not None:
-                    o = (o[0] - c[0], o[1] - c[1], o[2] - c[2])
-                out.append(mtv(R_ts, o))
-            return out
-        N = R_ts[0][0].shape[0]
-        n = len(self._bodies)
-        out = tuple(np.empty((N, n)) for _ in range(3))
-        for body, idx in self._body_idx.items():
-            if not len(idx):
-                continue
-            o = self._body_origin_c[body]
-            if body == "scapula":
-                for k in range(3):
-                    out[k][:, idx] = o[k]
-                continue
+
+        def moved(body, o):
             if body == "clavicle":
                 o = add(self._sc, mv(R_tc, o))
             if c is not None:
-                o = (o[0] - c[0], o[1] - c[1], o[2] - c[2])
-            v = mtv(R_ts, o)
-            for k in range(3):
-                out[k][:, idx] = v[k]
-        return out
+                o = sub(o, c)
+            return mtv(R_ts, o)
+
+        return f.origins(self._body_rows, self._body_idx, self._body_origin_c, moved, np.shape(R_ts[0][0])[:1])
 
     # -- anterior stability capacity ----------------------------------------------------------
     def _capacity_setup(self, n):
-        """The capacity problem (see :meth:`_capacity`): constants here, the arrays written per sample are the state's copies."""
+        """The capacity problem (see :meth:`_capacity_stage`): constants here; the arrays written
+        per sample are the state's copies."""
         bsa_a = math.tan(self._bsa["anterior"])
         nv = n + 1
         self._cap_H = np.diag(np.r_[np.full(n, CAPACITY_EPS), 1.0])
@@ -1128,24 +1123,12 @@ class ShoulderModel:
         self._cap_bounds = np.array([[1.0, 0.0], [0.0, 0.0], [bsa_a, 1.0]]) / bw
         self._cap_bounds0 = np.array([0.0, self._min_compression / bw])
 
-    def _capacity_many(self, st, A, D, C, f0g, fibres=None):
-        """:meth:`_capacity` for N samples at once: A, C (N, 3, n), D, f0g (N, 3), fibres (N, n) each.
+    def _capacity_stage(self, st, A, D, C, f0g, fibres=None):
+        """Anterior stability capacity used: (fraction, feasible, solves), of the samples' shape.
 
-        The same problem sample by sample, its rows and bounds written for all samples with array
-        operations; only the DAQP solves run one after the other. Returns (fraction (N,),
-        feasible (N,), solves (N,)).
-        """
-        N = A.shape[0]
-        Ac = np.empty((N,) + self._cap_A.shape)
-        bu = np.empty((N,) + self._cap_bu.shape)
-        bl = np.empty((N,) + self._cap_bl.shape)
-        Ac[:], bu[:], bl[:] = self._cap_A, self._cap_bu, self._cap_bl
-        self._capacity_fill(Ac, bu, bl, A, D, C, f0g, fibres)
-        frac = np.array([self._capacity_solve(st, Ac[k], bu[k], bl[k]) for k in range(N)])
-        return frac, frac <= 1.0, np.ones(N, dtype=np.int64)
-
-    def _capacity(self, st, A, D, C, f0g, fibres=None):
-        """Anterior stability capacity used: (fraction, feasible, solves).
+        One sample (A, C (3, n), D, f0g (3,), fibres (n,) each) or many (a leading sample axis
+        on all): the rows and bounds of every sample written at once (:meth:`_capacity_fill`;
+        one sample in the state's work arrays), then one DAQP solve per sample.
 
         ``fibres``: (active factors, passive forces p as fractions of the maximal forces) of the
         muscles at their current lengths (:meth:`.fibres.MuscleFibres.factors`), given with the
@@ -1160,11 +1143,20 @@ class ShoulderModel:
         DAQP; s is clipped at CAPACITY_MAX, which is also the answer when no forces at all can
         do it.
         """
-        A, D = np.asarray(A, dtype=float), np.asarray(D, dtype=float)
-        C, f0g = np.asarray(C, dtype=float), np.asarray(f0g, dtype=float)
-        self._capacity_fill(st.cap_A, st.cap_bu, st.cap_bl, A, D, C, f0g, fibres)
-        s = self._capacity_solve(st, st.cap_A, st.cap_bu, st.cap_bl)
-        return s, s <= 1.0, 1
+        lead = A.shape[:-2]
+        if not lead:  # one sample: the state's work arrays
+            self._capacity_fill(st.cap_A, st.cap_bu, st.cap_bl, A, D, C, f0g, fibres)
+            s = self._capacity_solve(st, st.cap_A, st.cap_bu, st.cap_bl)
+            return s, np.bool_(s <= 1.0), 1
+        Ac = np.empty(lead + self._cap_A.shape)
+        bu = np.empty(lead + self._cap_bu.shape)
+        bl = np.empty(lead + self._cap_bl.shape)
+        Ac[:], bu[:], bl[:] = self._cap_A, self._cap_bu, self._cap_bl
+        self._capacity_fill(Ac, bu, bl, A, D, C, f0g, fibres)
+        frac = np.array([self._capacity_solve(st, a, u, lo) for a, u, lo in
+                         zip(Ac.reshape((-1,) + Ac.shape[-2:]), bu.reshape(-1, bu.shape[-1]),
+                             bl.reshape(-1, bl.shape[-1]))]).reshape(lead)
+        return frac, frac <= 1.0, np.ones(lead, dtype=np.int64)
 
     def _capacity_fill(self, Ac, bu, bl, A, D, C, f0g, fibres):
         """Write the sample-dependent rows and bounds of the capacity problem into ``Ac``, ``bu``,

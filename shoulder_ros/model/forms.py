@@ -1,0 +1,234 @@
+"""How the kernel's per-muscle quantities are held and combined, for one sample or a batch.
+
+The kernel (:meth:`.core.ShoulderModel._kernel`) is written once, in stages, over a *form*:
+
+* :data:`ONE` (one sample): a sample's numbers are floats (:data:`.vec3.FLOAT`); per-muscle
+  quantities are lists over the muscles (vectors: lists of float triples), each muscle
+  evaluated with float arithmetic, which for a few muscles is several times faster in Python
+  than NumPy arrays of them (a NumPy operation costs about as much as a hundred float
+  operations);
+* :data:`MANY` (N samples): a sample's numbers are (N, 1) columns (:data:`.vec3.ARRAY`);
+  per-muscle quantities are (N, M) arrays (vectors: component tuples of them), every muscle and
+  sample at once.
+
+A form's methods are the only places where the two differ: how an expression is mapped over
+the muscles, how per-muscle values become the load-sharing matrices, how the muscle groups are
+summed, and how the numbers of a sample are gathered into a result. Every expression of the
+physics (paths, rotations, dynamics, loci, angles, the stability rules) is written once and
+evaluated by both.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .stability import force_angles
+from .vec3 import ARRAY, FLOAT, add, mtv, mv
+from .wrapping import path_components
+
+__all__ = ["ONE", "MANY"]
+
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False
+
+
+class _One:
+    """One sample: floats, per-muscle lists."""
+
+    #: elementary functions of the sample's numbers
+    m = FLOAT
+    batch = False
+
+    @staticmethod
+    def origins(body_rows, body_idx, body_origins, moved, lead):
+        """Origins in the scapula frame: ``moved(body, o)`` for the muscles on the thorax or
+        clavicle, the scapula's as given; a list of M triples. (``body_idx``, ``body_origins``,
+        ``lead``: for :data:`MANY`.)"""
+        return [o if b == "scapula" else moved(b, o) for b, o in body_rows]
+
+    @staticmethod
+    def paths(R_sh, origins_s, insertions, centre, radius):
+        """(length, wrapped, direction, moment) of every muscle over the head sphere, humerus frame:
+        origins (scapula frame) turned into the humerus frame, then :func:`.wrapping.path_components`."""
+        out = [path_components(mtv(R_sh, o), i, centre, radius, FLOAT) for o, i in zip(origins_s, insertions)]
+        return [p[0] for p in out], np.array([p[1] for p in out]), [p[2] for p in out], [p[4] for p in out]
+
+    @staticmethod
+    def rotate(R, vs):
+        """R v of every muscle's vector."""
+        return [mv(R, v) for v in vs]
+
+    @staticmethod
+    def matrix(vs, fmax):
+        """The (3, M) matrix [v_j F_max,j] as three lists (rows)."""
+        return [[v[k] * f for v, f in zip(vs, fmax)] for k in range(3)]
+
+    @staticmethod
+    def array(x):
+        """A matrix of :meth:`matrix` (or a vector) as an array, (3, M) (or (3,))."""
+        return np.array(x, dtype=float)
+
+    @staticmethod
+    def group_sums(forces, vs, group_of, groups):
+        """sum F_j v_j over each group's muscles: a list of G triples (floats). ``group_of``: the
+        group of each muscle (``groups``, each group's muscles: for :data:`MANY`)."""
+        sums = [[0.0, 0.0, 0.0] for _ in groups]
+        for g, f, v in zip(group_of, forces.tolist(), vs):
+            s = sums[g]
+            s[0] += f * v[0]
+            s[1] += f * v[1]
+            s[2] += f * v[2]
+        return [tuple(s) for s in sums]
+
+    @staticmethod
+    def total(group_vectors):
+        """The sum of the groups' vectors (every muscle in one group)."""
+        t = group_vectors[0]
+        for x in group_vectors[1:]:
+            t = add(t, x)
+        return t
+
+    @staticmethod
+    def angles(vs):
+        """(anterior, superior) angles of every muscle's direction (lists)."""
+        a = [force_angles(v, FLOAT) for v in vs]
+        return [x[0] for x in a], [x[1] for x in a]
+
+    @staticmethod
+    def gather(layout, vectors, scalars, per_muscle, dirs, group_f, group_m, group_l):
+        """Every number of the sample in one array (one finiteness check); returns (the fields of
+        ``layout`` as views of it, finite). ``vectors``: component tuples; ``scalars``: numbers;
+        ``per_muscle``: lists over the muscles; ``dirs``: triples; the groups' triples and loci."""
+        values = [c for x in vectors for c in x]
+        values.extend(scalars)
+        for x in per_muscle:
+            values.extend(x)
+        for x in dirs:
+            values.extend(x)
+        for x in group_f:
+            values.extend(x)
+        for x in group_m:
+            values.extend(x)
+        for x in group_l:
+            values.extend(x)
+        flat = np.array(values)
+        return [flat[a:b] for a, b in layout], bool(np.isfinite(flat).all())
+
+    @staticmethod
+    def field(x):
+        """A sample's number as a result field."""
+        return x
+
+    @staticmethod
+    def col(x):
+        """A value of the samples' shape (``()`` here, ``(N,)`` for :data:`MANY`) as a sample's number."""
+        return x
+
+    @staticmethod
+    def nothing_more(lead):
+        """(region feasible, demand (3,), capacity used, capacity feasible) where no solve says more."""
+        return np.True_, _ZERO3, 0.0, np.True_
+
+    @staticmethod
+    def join(flags):
+        """A list over the groups of the samples' numbers as one field, (G,) (or (N, G))."""
+        return np.array(flags)
+
+    @staticmethod
+    def as_matrix(R):
+        """A matrix in rows as the model's array functions take it: the rows (or (N, 3, 3))."""
+        return R
+
+
+class _Many:
+    """N samples: (N, 1) columns, (N, M) arrays over the muscles."""
+
+    m = ARRAY
+    batch = True
+
+    @staticmethod
+    def origins(body_rows, body_idx, body_origins, moved, lead):
+        """The same per body: ``moved(body, o)`` of each body's origins (components over its
+        muscles) at once; components (N, M). ``lead``: (N,)."""
+        out = tuple(np.empty(lead + (len(body_rows),)) for _ in range(3))
+        for body, idx in body_idx.items():
+            if not len(idx):
+                continue
+            o = body_origins[body]
+            if body != "scapula":
+                o = moved(body, o)
+            for k in range(3):
+                out[k][..., idx] = o[k]
+        return out
+
+    @staticmethod
+    def paths(R_sh, origins_s, insertions, centre, radius):
+        length, wrapped, d, _, mom, _ = path_components(mtv(R_sh, origins_s), insertions, centre, radius, ARRAY)
+        return length, wrapped, d, mom
+
+    @staticmethod
+    def rotate(R, vs):
+        return mv(R, vs)
+
+    @staticmethod
+    def matrix(vs, fmax):
+        """The (N, 3, M) matrices [v_j F_max,j]."""
+        return np.stack([vs[0] * fmax, vs[1] * fmax, vs[2] * fmax], 1)
+
+    @staticmethod
+    def array(x):
+        """A (N, 3, M) matrix as it is; a vector of (N, 1) columns as (N, 3)."""
+        return x if isinstance(x, np.ndarray) else np.hstack(x)
+
+    @staticmethod
+    def group_sums(forces, vs, group_of, groups):
+        """The same: a list of G component triples ((N, 1) each); ``groups``: each group's
+        muscle indices."""
+        return [tuple((forces[:, g] * x[:, g]).sum(axis=1, keepdims=True) for x in vs) for g in groups]
+
+    @staticmethod
+    def total(group_vectors):
+        return _One.total(group_vectors)
+
+    @staticmethod
+    def angles(vs):
+        return force_angles(vs, ARRAY)
+
+    @staticmethod
+    def gather(layout, vectors, scalars, per_muscle, dirs, group_f, group_m, group_l):
+        n = len(per_muscle[0])
+        cols = [c for x in vectors for c in x]
+        cols.extend(np.broadcast_to(np.reshape(x, (-1, 1)), (n, 1)) for x in scalars)
+        cols.extend(per_muscle)
+        cols.append(np.stack(dirs, -1).reshape(n, -1))
+        for block in (group_f, group_m):
+            cols.append(np.stack([np.hstack(x) for x in block], 1).reshape(n, -1))
+        cols.append(np.stack([np.hstack(x) for x in group_l], 1).reshape(n, -1))
+        flat = np.hstack(cols)
+        return [flat[:, a:b] for a, b in layout], np.isfinite(flat).all(axis=1)
+
+    @staticmethod
+    def field(x):
+        return x[:, 0] if np.ndim(x) == 2 else x
+
+    @staticmethod
+    def col(x):
+        return np.asarray(x)[:, None]
+
+    @staticmethod
+    def nothing_more(lead):
+        return np.ones(lead, dtype=bool), np.zeros(lead + (3,)), np.zeros(lead), np.ones(lead, dtype=bool)
+
+    @staticmethod
+    def join(flags):
+        return np.hstack(flags)
+
+    @staticmethod
+    def as_matrix(R):
+        return np.moveaxis(np.asarray(R, dtype=float)[..., 0], -1, 0)
+
+
+#: the form of one sample
+ONE = _One()
+#: the form of a batch of samples
+MANY = _Many()
