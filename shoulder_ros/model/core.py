@@ -873,7 +873,7 @@ class ShoulderModel:
             C = f.array(f.matrix(p.dg, self._form_constants[f.batch].fmax))
             f0g, A, Dv = f.array(mv(j.R_gh, f0)), f.array(p.A), f.array(D)
             if self._needs_region:
-                act, feas, demand, resid, extra = self._region_stage(st, act, status, resid, A, Dv, C, f0g)
+                act, feas, demand, resid, extra = self._region_stage(st, f, act, status, resid, A, Dv, C, f0g)
                 qps = qps + extra
             if self._with_capacity:
                 fib = None if self._fibres is None else self._fibres.factors(p.length, f.as_matrix(j.R_sh))
@@ -886,10 +886,10 @@ class ShoulderModel:
         centre) of each muscle group, glenoid frame; the rotator cuff's and the deltoid's; the
         contact force f = sum F d + f0 (glenoid frame), the force of the humerus on the glenoid."""
         forces = s.act * self.max_forces
-        group_f = f.group_sums(forces, p.dg, self._group_of, self._groups)
-        group_m = [mv(j.R_gh, x) for x in f.group_sums(forces, p.mom, self._group_of, self._groups)]
+        group_f, group_m = f.group_sums(forces, p.dg, p.mom, self._group_of, self._groups)
+        group_m = [mv(j.R_gh, x) for x in group_m]  # glenoid frame
         gc, gd = self._group_cuff, self._group_deltoid
-        return _Resultants(forces, group_f, group_m, add(f.total(group_f), mv(j.R_gh, f0)),
+        return _Resultants(forces, group_f, group_m, add(f.total(forces, p.dg, group_f), mv(j.R_gh, f0)),
                            group_f[gc], group_m[gc], group_f[gd], group_m[gd])
 
     def _stage_measures(self, f, j: "_Joint", p: "_Paths", s: "_Sharing", r: "_Resultants", w, al, D, q_ht,
@@ -903,9 +903,9 @@ class ShoulderModel:
         rg, bsa = self.anatomy.glenoid.radius, self._bsa
         f_g = r.contact
         cv, cx, cy, mag = locus(f_g, rg, m)
-        rv, rx, ry, _ = locus(r.cuff_f, rg, m)
-        dv, dx, dy, _ = locus(r.delt_f, rg, m)
         grp_l = [locus(x, rg, m) for x in r.group_f]
+        rv, rx, ry, _ = grp_l[self._group_cuff]
+        dv, dx, dy, _ = grp_l[self._group_deltoid]
         ap, si = force_angles(f_g, m)
         m_ap, m_si = f.angles(p.dg)
         margin = bsa["anterior"] - ap
@@ -932,8 +932,7 @@ class ShoulderModel:
                              r.group_m, [(x[1], x[2]) for x in grp_l])
         n_mus, G = len(self.muscle_names), len(self.group_names)
         lead = s.act.shape[:-1]
-        sc = v[12]
-        mag_, ap_, si_, margin_, resid_, dem_, dem_c, dem_d, cap_ = (sc[..., k] for k in range(9))
+        mag_, ap_, si_, margin_, resid_, dem_, dem_c, dem_d, cap_ = map(f.field, scalars)
         forces = v[13]
         return Result(
             humerothoracic=q_ht, glenohumeral=v[0], omega=v[1], alpha=v[2], hand_load_kg=f.field(hl),
@@ -954,37 +953,22 @@ class ShoulderModel:
             stability_feasible=s.feasible[()], valid=f.field(valid), state=f.field(state),
             finite=finite, compute_time=0.0)
 
-    def _region_stage(self, st, act, status, resid, A, D, C, f0g):
-        """The load-sharing mode and the stability demand, for one sample or a leading sample axis.
+    def _region_stage(self, st, f, act, status, resid, A, D, C, f0g):
+        """The load-sharing mode and the stability demand, for the sample(s) of form ``f``.
 
         ``act``, ``status``, ``resid``: the paper solution; ``A`` (..., 3, M), ``D``, ``f0g``
         (..., 3), ``C`` (..., 3, M). A sample whose balance is impossible (status beyond BOUNDED)
-        cannot be kept inside; one whose paper solution already keeps the force inside needs
-        nothing more; the others go through :meth:`_region_solve`. Returns (activations, region
-        feasible, (demand, cuff share, deltoid share) (..., 3) [Pa^2], moment residual, extra
-        solves), of the samples' shape; the activations are ``act`` itself when no sample changed.
+        cannot be kept inside; one whose paper solution f = C a + f0g already satisfies the
+        region polygon, G f >= -tol (body weights), needs nothing more; the others go through
+        :meth:`_region_solve` with the polygon in normalised forces, H a >= h, H = G C / BW,
+        h = -G f0g / BW. Returns (activations, region feasible, (demand, cuff share, deltoid
+        share) [Pa^2], moment residual, extra solves) of the samples' shape.
         """
         if st.record is not None:
-            st.record.region.append(tuple(np.copy(x) for x in (act, status, resid, A, D, C, f0g)))
-        lead, n_mus = act.shape[:-1], act.shape[-1]
-        # elementwise products and sums, not matrix products: the same arithmetic for one sample and a batch
-        f_paper = (C * act[..., None, :]).sum(axis=-1) + f0g
-        outside = (f_paper[..., None, :] * self._G).sum(axis=-1).min(axis=-1) < -self._tol_feasible * self._body_weight
-        balanced = np.asarray(status) <= SolveStatus.BOUNDED
-        todo = np.flatnonzero(outside & balanced)
-        n = act.size // n_mus
-        feasible, demand = balanced.reshape(-1), np.zeros((n, 3))
-        resid, extra = np.array(resid, dtype=float).reshape(-1), np.zeros(n, dtype=np.int64)
-        if todo.size:
-            act_f = act.reshape(-1, n_mus).copy()
-            A_f, D_f = A.reshape(-1, 3, n_mus), D.reshape(-1, 3)
-            H = np.einsum("kj,njm->nkm", self._G, C.reshape(-1, 3, n_mus)[todo]) / self._body_weight
-            h = -(f0g.reshape(-1, 3)[todo][:, None, :] * self._G).sum(axis=-1) / self._body_weight
-            for i, k in enumerate(todo.tolist()):
-                act_f[k], feasible[k], demand[k], resid[k], extra[k] = self._region_solve(
-                    st, act_f[k], resid[k], A_f[k], D_f[k], H[i], h[i])
-            act = act_f.reshape(act.shape)
-        return act, feasible.reshape(lead), demand.reshape(lead + (3,)), resid.reshape(lead), extra.reshape(lead)
+            st.record.region.append((f, *(np.copy(x) for x in (act, status, resid, A, D, C, f0g))))
+        todo, H, h = f.outside_region(act, status, C, f0g, self._G, self._tol_feasible * self._body_weight,
+                                      self._body_weight)
+        return f.solve_each(self._region_solve, st, todo, act, status, resid, A, D, H, h)
 
     def _region_solve(self, st, act, resid, A, D, H, h):
         """The mode's solution and the demand for a paper solution ``act`` outside the region.

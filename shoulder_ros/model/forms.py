@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .loadsharing import SolveStatus
 from .stability import force_angles
 from .vec3 import ARRAY, FLOAT, add, mtv, mv
 from .wrapping import path_components
@@ -50,8 +51,9 @@ class _One:
     def paths(R_sh, origins_s, insertions, centre, radius):
         """(length, wrapped, direction, moment) of every muscle over the head sphere, humerus frame:
         origins (scapula frame) turned into the humerus frame, then :func:`.wrapping.path_components`."""
-        out = [path_components(mtv(R_sh, o), i, centre, radius, FLOAT) for o, i in zip(origins_s, insertions)]
-        return [p[0] for p in out], np.array([p[1] for p in out]), [p[2] for p in out], [p[4] for p in out]
+        length, wrapped, d, _, mom, _ = zip(*[path_components(mtv(R_sh, o), i, centre, radius, FLOAT)
+                                              for o, i in zip(origins_s, insertions)])
+        return length, np.array(wrapped), d, mom
 
     @staticmethod
     def rotate(R, vs):
@@ -69,20 +71,25 @@ class _One:
         return np.array(x, dtype=float)
 
     @staticmethod
-    def group_sums(forces, vs, group_of, groups):
-        """sum F_j v_j over each group's muscles: a list of G triples (floats). ``group_of``: the
-        group of each muscle (``groups``, each group's muscles: for :data:`MANY`)."""
-        sums = [[0.0, 0.0, 0.0] for _ in groups]
-        for g, f, v in zip(group_of, forces.tolist(), vs):
-            s = sums[g]
-            s[0] += f * v[0]
-            s[1] += f * v[1]
-            s[2] += f * v[2]
-        return [tuple(s) for s in sums]
+    def group_sums(forces, vs, ws, group_of, groups):
+        """sum F_j v_j and sum F_j w_j over each group's muscles: two lists of G triples (floats),
+        in one pass. ``group_of``: the group of each muscle (``groups``, each group's muscles:
+        for :data:`MANY`)."""
+        sv = [[0.0, 0.0, 0.0] for _ in groups]
+        sw = [[0.0, 0.0, 0.0] for _ in groups]
+        for g, f, v, w in zip(group_of, forces.tolist(), vs, ws):
+            a, b = sv[g], sw[g]
+            a[0] += f * v[0]
+            a[1] += f * v[1]
+            a[2] += f * v[2]
+            b[0] += f * w[0]
+            b[1] += f * w[1]
+            b[2] += f * w[2]
+        return [tuple(x) for x in sv], [tuple(x) for x in sw]
 
     @staticmethod
-    def total(group_vectors):
-        """The sum of the groups' vectors (every muscle in one group)."""
+    def total(forces, vs, group_vectors):
+        """sum F_j v_j over all muscles: here the sum of the groups' sums (every muscle is in one group)."""
         t = group_vectors[0]
         for x in group_vectors[1:]:
             t = add(t, x)
@@ -91,8 +98,7 @@ class _One:
     @staticmethod
     def angles(vs):
         """(anterior, superior) angles of every muscle's direction (lists)."""
-        a = [force_angles(v, FLOAT) for v in vs]
-        return [x[0] for x in a], [x[1] for x in a]
+        return tuple(zip(*[force_angles(v, FLOAT) for v in vs]))
 
     @staticmethod
     def gather(layout, vectors, scalars, per_muscle, dirs, group_f, group_m, group_l):
@@ -128,6 +134,26 @@ class _One:
     def nothing_more(lead):
         """(region feasible, demand (3,), capacity used, capacity feasible) where no solve says more."""
         return np.True_, _ZERO3, 0.0, np.True_
+
+    @staticmethod
+    def outside_region(act, status, C, f0g, G, tol, bw):
+        """The samples to solve for the stability region, and their polygon rows: (indices,
+        H (k, P, M), h (k, P)). A sample is solved when balanced (status at most BOUNDED) and
+        its contact force f = C a + f0g outside the polygon G f >= -tol; then H = G C / bw and
+        h = -G f0g / bw (normalised forces, H a >= h)."""
+        if status > SolveStatus.BOUNDED or (G @ (C @ act + f0g)).min() >= -tol:
+            return (), None, None
+        return (0,), ((G @ C) / bw)[None], (-(G @ f0g) / bw)[None]
+
+    @staticmethod
+    def solve_each(solve, st, todo, act, status, resid, A, D, H, h):
+        """``solve(st, a, resid, A, D, H, h)`` -> (a, feasible, demand, resid, solves) for the
+        samples ``todo`` of :meth:`outside_region`; the paper solution stands for the others
+        (feasible when balanced). Returns those five of the samples' shape."""
+        if not todo:
+            return act, np.bool_(status <= SolveStatus.BOUNDED), _ZERO3, resid, 0
+        a, feasible, demand, resid, solves = solve(st, act, resid, A, D, H[0], h[0])
+        return a, np.bool_(feasible), np.array(demand), resid, solves
 
     @staticmethod
     def join(flags):
@@ -181,14 +207,16 @@ class _Many:
         return x if isinstance(x, np.ndarray) else np.hstack(x)
 
     @staticmethod
-    def group_sums(forces, vs, group_of, groups):
-        """The same: a list of G component triples ((N, 1) each); ``groups``: each group's
+    def group_sums(forces, vs, ws, group_of, groups):
+        """The same: lists of G component triples ((N, 1) each); ``groups``: each group's
         muscle indices."""
-        return [tuple((forces[:, g] * x[:, g]).sum(axis=1, keepdims=True) for x in vs) for g in groups]
+        return ([tuple((forces[:, g] * x[:, g]).sum(axis=1, keepdims=True) for x in vs) for g in groups],
+                [tuple((forces[:, g] * x[:, g]).sum(axis=1, keepdims=True) for x in ws) for g in groups])
 
     @staticmethod
-    def total(group_vectors):
-        return _One.total(group_vectors)
+    def total(forces, vs, group_vectors):
+        """The same, over the muscles at once."""
+        return tuple((forces * x).sum(axis=1, keepdims=True) for x in vs)
 
     @staticmethod
     def angles(vs):
@@ -218,6 +246,28 @@ class _Many:
     @staticmethod
     def nothing_more(lead):
         return np.ones(lead, dtype=bool), np.zeros(lead + (3,)), np.zeros(lead), np.ones(lead, dtype=bool)
+
+    @staticmethod
+    def outside_region(act, status, C, f0g, G, tol, bw):
+        """The same for each sample, with elementwise products and sums."""
+        f_paper = (C * act[:, None, :]).sum(axis=-1) + f0g
+        outside = (f_paper[:, None, :] * G).sum(axis=-1).min(axis=-1) < -tol
+        todo = np.flatnonzero(outside & (status <= SolveStatus.BOUNDED))
+        H = np.einsum("kj,njm->nkm", G, C[todo]) / bw
+        h = -(f0g[todo] @ G.T) / bw
+        return todo, H, h
+
+    @staticmethod
+    def solve_each(solve, st, todo, act, status, resid, A, D, H, h):
+        """The same, sample by sample."""
+        feasible = status <= SolveStatus.BOUNDED
+        demand = np.zeros((len(act), 3))
+        extra = np.zeros(len(act), dtype=np.int64)
+        if len(todo):
+            act, resid = act.copy(), np.array(resid, dtype=float)
+        for i, k in enumerate(todo.tolist()):
+            act[k], feasible[k], demand[k], resid[k], extra[k] = solve(st, act[k], resid[k], A[k], D[k], H[i], h[i])
+        return act, feasible, demand, resid, extra
 
     @staticmethod
     def join(flags):
