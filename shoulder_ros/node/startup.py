@@ -107,6 +107,14 @@ def run_node(args, node_name: str, help_text, make_node, run) -> int:
             run(node)
         except (KeyboardInterrupt, ExternalShutdownException):
             ignore_stop_signals()
+        except RuntimeError:
+            # A stop signal that lands while rclpy's C++ layer hands over a message surfaces as a
+            # RuntimeError of that conversion ("Unable to convert call argument ..."), not as
+            # KeyboardInterrupt. rclpy's signal handler has shut the context down first, so a
+            # context that is no longer ok means a stop, not a fault.
+            if rclpy.ok():
+                raise
+            ignore_stop_signals()
         except (ConfigError, ParameterException) as err:
             ignore_stop_signals()
             text = str(err)  # bounded: rcutils cannot format a log line of megabytes
