@@ -461,8 +461,7 @@ class _CdrCodegen:
     def base(self, basetype: str, v: str, depth: int):
         if basetype == "string":
             b = self.name("b")
-            self.emit(f"if type({v}) is not str:", depth)
-            self.emit("    raise _Slow", depth)
+            self.check_scalar(basetype, v, depth)
             self.emit(f"{b} = {v}.encode()", depth)
             self.fixed("I", 4, f"len({b}) + 1", depth)
             self.flush(depth)
@@ -477,13 +476,7 @@ class _CdrCodegen:
             self.fixed(code, size, v, depth)
 
     def check_scalar(self, basetype: str, v: str, depth: int):
-        if basetype in _FLOATS:
-            self.emit(f"if type({v}) is not float or (finite and not isfinite({v})):", depth)
-        elif basetype == "bool":
-            self.emit(f"if {v} is not True and {v} is not False:", depth)
-        else:
-            self.emit(f"if type({v}) is not int:", depth)
-        self.emit("    raise _Slow", depth)
+        _emit_scalar_check(self.emit, basetype, v, depth, "finite and not isfinite")
 
     def primitive_array(self, basetype: str, v: str, length, depth: int):
         code, size = _PRIMITIVES[basetype]
@@ -517,6 +510,21 @@ class _CdrCodegen:
 # whose changing values are not what the fast writer takes as they are, goes through serialize().
 
 _VAR = object()  # marks a changing leaf in the tree of changing paths
+
+
+def _emit_scalar_check(emit, basetype: str, v: str, depth: int, not_finite: str):
+    """Emit the generated writers' check of one scalar ``v``: leave the fast path (``raise _Slow``)
+    unless it has exactly its type (and, for floats, ``not_finite`` of it is false: e.g. ``not
+    isfinite``, or ``finite and not isfinite`` where non-finite values may be asked for)."""
+    if basetype == "string":
+        emit(f"if type({v}) is not str:", depth)
+    elif basetype in _FLOATS:
+        emit(f"if type({v}) is not float or ({not_finite}({v})):", depth)
+    elif basetype == "bool":
+        emit(f"if {v} is not True and {v} is not False:", depth)
+    else:
+        emit(f"if type({v}) is not int:", depth)
+    emit("    raise _Slow", depth)
 
 
 class TemplateWriter:
@@ -736,16 +744,7 @@ class _TemplateCodegen:
             self.emit(f"{v} = {expr}[{key!r}]", depth)
             if sub is _VAR:
                 self.local[path + (key,)] = v
-                base = self.leaves[path + (key,)]
-                if base == "string":
-                    self.emit(f"if type({v}) is not str:", depth)
-                elif base in _FLOATS:
-                    self.emit(f"if type({v}) is not float or not isfinite({v}):", depth)
-                elif base == "bool":
-                    self.emit(f"if {v} is not True and {v} is not False:", depth)
-                else:
-                    self.emit(f"if type({v}) is not int:", depth)
-                self.emit("    raise _Slow", depth)
+                _emit_scalar_check(self.emit, self.leaves[path + (key,)], v, depth, "not isfinite")
             else:
                 self.walk(v, value, sub, path + (key,), depth)
         if same:
