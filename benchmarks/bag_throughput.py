@@ -69,8 +69,7 @@ def bench_bag(n: int = 100000, rate_hz: float = 1000.0, *, workdir=None, csv: bo
                                       csv=(work / f"output_{name}.csv") if csv else None)
             el = time.perf_counter() - t0
             out["runs"][name] = {"seconds": el, "samples_per_s": summary.processed / el,
-                                 "cpu_s": time.process_time() - c0,  # this process's (not a writer process's)
-                                 "writer_process": summary.writer_process,
+                                 "cpu_s": time.process_time() - c0,
                                  "processed": summary.processed, "rejected": summary.rejected,
                                  "messages_written": sum(summary.written.values()),
                                  "output_mb": sum(f.stat().st_size for f in out_bag.rglob("*") if f.is_file()) / 2**20,
@@ -113,17 +112,17 @@ def _bag_stages(bag, n: int, params: dict, chunk: int) -> dict:
     the marker arrays at 30 Hz as ``bag process`` writes them (the dictionaries, their bytes
     through :class:`~shoulder_ros.codec.TemplateWriter`), against ``markers_serialize``, the same
     bytes through :func:`~shoulder_ros.codec.serialize` (the per-sample path's way);
-    ``bag_writer``: writing the seven per-sample messages in this process
-    (:class:`~shoulder_ros.bag.writer.BagWriter`); ``bag_writer_process_cpu``: this process's CPU
-    time writing them through :class:`~shoulder_ros.bag.writer.ProcessBagWriter` (as ``bag process``
-    writes a long bag: the writing itself runs in a second process beside this one).
+    ``bag_writer``: writing the seven per-sample messages a chunk at a time, as ``bag process``
+    does (:meth:`~shoulder_ros.bag.writer.BagWriter.write_many`), against ``bag_writer_each``,
+    the same messages one :meth:`~shoulder_ros.bag.writer.BagWriter.write` call each, and
+    ``rosbags_writer``, rosbags' own ``Writer.write`` on each.
     """
     from shoulder_ros import outputs  # noqa: PLC0415
     from shoulder_ros.bag.columns import ChunkEncoder  # noqa: PLC0415
     from shoulder_ros.bag.jointstate import decode_joint_state  # noqa: PLC0415
     from shoulder_ros.bag.process import JOINT_STATE_TYPE, ProcessOptions  # noqa: PLC0415
     from shoulder_ros.bag.reader import open_bag, read_messages  # noqa: PLC0415
-    from shoulder_ros.bag.writer import BagWriter, ProcessBagWriter, reliable_qos  # noqa: PLC0415
+    from shoulder_ros.bag.writer import BagWriter, reliable_qos  # noqa: PLC0415
     from shoulder_ros.codec import TemplateWriter, deserialize, serialize, typestore  # noqa: PLC0415
     from shoulder_ros.model.chunked import ChunkedStream  # noqa: PLC0415
     from shoulder_ros.runtime import model_from_parameters, stream_from_parameters  # noqa: PLC0415
@@ -197,24 +196,26 @@ def _bag_stages(bag, n: int, params: dict, chunk: int) -> dict:
     us["markers_serialize"] = (time.perf_counter() - t0) / m_ * 1e6
     work = Path(tempfile.mkdtemp(prefix="shoulder_bench_stage_"))
     try:
-        w = BagWriter(work / "out", store=store).open()
-        for rel, typ in outputs.TOPICS.items():
-            w.add_topic("/" + rel, typ, qos=[reliable_qos(10)])
-        t0 = time.perf_counter()
-        for (log_ns, _), per in zip(msgs, raw):
-            for rel, data in per:
-                w.write("/" + rel, log_ns, data)
-        w.close()
-        us["bag_writer"] = (time.perf_counter() - t0) / n * 1e6
-        w = ProcessBagWriter(work / "out_process", store=store).open()
-        for rel, typ in outputs.TOPICS.items():
-            w.add_topic("/" + rel, typ, qos=[reliable_qos(10)])
-        c0 = time.process_time()
-        for (log_ns, _), per in zip(msgs, raw):
-            for rel, data in per:
-                w.write("/" + rel, log_ns, data)
-        w.close()
-        us["bag_writer_process_cpu"] = (time.process_time() - c0) / n * 1e6
+        per = [[("/" + rel, log_ns, data) for rel, data in row] for (log_ns, _), row in zip(msgs, raw)]
+        for label in ("bag_writer", "bag_writer_each", "rosbags_writer"):
+            w = BagWriter(work / label, store=store).open()
+            for rel, typ in outputs.TOPICS.items():
+                w.add_topic("/" + rel, typ, qos=[reliable_qos(10)])
+            t0 = time.perf_counter()
+            if label == "bag_writer":
+                for k in range(0, n, chunk):
+                    w.write_many([m for row in per[k:k + chunk] for m in row])
+            elif label == "bag_writer_each":
+                for row in per:
+                    for m in row:
+                        w.write(*m)
+            else:
+                conns, rw = w._connections, w._writer  # rosbags' Writer under it
+                for row in per:
+                    for key, log_ns, data in row:
+                        rw.write(conns[key], log_ns, data)
+            w.close()
+            us[label] = (time.perf_counter() - t0) / n * 1e6
     finally:
         shutil.rmtree(work, ignore_errors=True)
     us["samples"] = n
@@ -265,9 +266,8 @@ def report_lines(results: dict) -> list[str]:
             out.append(f"[bag] bag process ({name.replace('_', '-')}) of {g['samples']} samples: {r['seconds']:.2f} s, "
                        f"{r['samples_per_s']:.0f} samples/s ({r['processed']} processed, {r['rejected']} rejected, "
                        f"{r['messages_written']} messages written, {r.get('output_mb', float('nan')):.0f} MB; "
-                       f"CPU of this process {r.get('cpu_s', float('nan')):.2f} s"
-                       + (", the bag written by a second process; " if r.get("writer_process") else "; ")
-                       + f"resident memory {r.get('rss_start_mb', float('nan')):.0f} MB at the start, "
+                       f"CPU {r.get('cpu_s', float('nan')):.2f} s; "
+                       f"resident memory {r.get('rss_start_mb', float('nan')):.0f} MB at the start, "
                        f"peak {r.get('rss_peak_mb', float('nan')):.0f} MB)")
         if "solve_batch" in g:
             out.append(f"[bag] solve_batch of {g['solve_batch']['samples']} of the same samples: "

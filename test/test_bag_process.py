@@ -510,15 +510,18 @@ def test_output_location_errors(tmp_path, capsys):
 def test_disk_full_leaves_nothing(tmp_path, capsys, monkeypatch):
     bag = good_bag(tmp_path, duration=1.0)
     calls = {"n": 0}
-    real = BagWriter.write
+    import shoulder_ros.bag.writer as writer_module
 
-    def failing(self, topic, log_ns, raw):
-        calls["n"] += 1
+    real = writer_module.write_messages
+
+    def failing(writer, items):  # the device fills after 200 messages
+        items = list(items)
+        calls["n"] += len(items)
         if calls["n"] > 200:
             raise OSError(errno.ENOSPC, "No space left on device")
-        return real(self, topic, log_ns, raw)
+        return real(writer, items)
 
-    monkeypatch.setattr(BagWriter, "write", failing)
+    monkeypatch.setattr(writer_module, "write_messages", failing)
     code, _, err = run_cli(capsys, "process", bag, "-o", tmp_path / "out", "--csv", tmp_path / "t.csv")
     assert code == 1 and "no space left on the device writing" in err
     assert not (tmp_path / "out").exists() and not (tmp_path / "t.csv").exists()
@@ -541,7 +544,7 @@ def test_stop_request_mid_run_leaves_nothing(tmp_path):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_during_processing_leaves_no_partial_output(tmp_path, sig):
-    bag = write_bag(tmp_path / "long", session(duration=30.0, extras=False))
+    bag = write_bag(tmp_path / "long", session(duration=30.0, rate_hz=1000.0, extras=False))
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "shoulder_ros.cli", "bag", "process", str(bag), "-o", str(out),
                              "--csv", str(tmp_path / "t.csv")],

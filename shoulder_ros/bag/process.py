@@ -47,8 +47,7 @@ import numpy as np
 from ..model.validation import quote
 from .errors import BagError, OutputError
 from .reader import connections_of, find_bags, is_bag, open_bag, read_messages
-from .writer import (STORAGES, VERSIONS, AtomicOutput, BagWriter, ProcessBagWriter, describe_os_error, reliable_qos,
-                     writer_process_useful)
+from .writer import STORAGES, VERSIONS, AtomicOutput, BagWriter, describe_os_error, reliable_qos
 
 __all__ = ["ProcessOptions", "ProcessSummary", "Job", "process_bag", "plan_jobs", "process_jobs",
            "JOINT_STATE_TYPE", "HAND_LOAD_TYPE", "WRENCH_TYPE", "RECORDED_PREFIX", "BAG_REJECT_REASONS"]
@@ -60,9 +59,6 @@ WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
 RECORDED_PREFIX = "/recorded"
 #: rejection reasons added by the bag reader to those of the stream
 BAG_REJECT_REASONS = ("undecodable", "output_error")
-
-#: input messages from which ``bag process`` writes its output in a second process by default
-WRITER_PROCESS_MESSAGES = 10_000
 
 _TOPIC_RE = re.compile(r"^/?[A-Za-z_~{][A-Za-z0-9_/{}~]*$")
 
@@ -116,11 +112,6 @@ class ProcessOptions:
     #: by one through the stream, bit for bit the node's.
     batch: bool = True
     chunk_samples: int = 1024  # samples per chunk of the batch path
-    #: write the output bag in a second process (:class:`~shoulder_ros.bag.writer.ProcessBagWriter`,
-    #: the same file): None (the default) when it pays, i.e. for the batch path of an input of at
-    #: least WRITER_PROCESS_MESSAGES messages in the main process of a machine with a core to spare
-    #: (:func:`~shoulder_ros.bag.writer.writer_process_useful`); True: always; False: never
-    writer_process: bool | None = None
 
     def validated(self) -> "ProcessOptions":
         from ..model.validation import ConfigError
@@ -151,9 +142,6 @@ class ProcessOptions:
                 1 <= self.chunk_samples <= 100_000):
             raise ValueError(f"chunk_samples (--chunk) must be a whole number of samples in [1, 100000], "
                              f"got {quote(self.chunk_samples)}")
-        if not (self.writer_process is None or isinstance(self.writer_process, bool)):
-            raise ValueError(f"writer_process must be true, false or none (when it pays), "
-                             f"got {quote(self.writer_process)}")
         if self.version not in VERSIONS:
             raise ValueError(f"bag version (--bag-version) must be 8 or 9, got {quote(self.version)}")
         return dataclasses.replace(self, **out)
@@ -232,7 +220,6 @@ class ProcessSummary:
     bag_duration_s: float = 0.0
     elapsed_s: float = 0.0
     recovered: str | None = None  # what was read of an unfinished or damaged input file
-    writer_process: bool = False  # the output bag was written by a second process (ProcessBagWriter)
 
     @property
     def processed(self) -> int:
@@ -271,8 +258,7 @@ class ProcessSummary:
                    f"{self.zero_stamps} zero stamps (log time used), {self.infeasible_solves} infeasible solves, "
                    f"{self.failed_solves} failed, {self.unstable_samples} unstable samples")
         rate = self.processed / self.elapsed_s if self.elapsed_s > 0 else 0.0
-        out.append(f"  took {self.elapsed_s:.2f} s ({rate:.0f} samples/s)"
-                   + (", the bag written by a second process" if self.writer_process else ""))
+        out.append(f"  took {self.elapsed_s:.2f} s ({rate:.0f} samples/s)")
         return out
 
 
@@ -452,11 +438,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
         abs_topic = {rel: t for rel, t, _ in sample_topics}
 
         with bag_out, (csv_out if csv_out is not None else contextlib.nullcontext()):
-            second = opts.writer_process
-            if second is None:
-                second = opts.batch and total >= WRITER_PROCESS_MESSAGES and writer_process_useful()
-            summary.writer_process = bool(second)
-            writer = (ProcessBagWriter if second else BagWriter)(
+            writer = BagWriter(
                 bag_out.path, storage=opts.storage, version=opts.version, store=store, shown_as=bag_out.final).open()
             try:
                 # input topics, in the bag's order; one output connection per input topic name
@@ -568,12 +550,14 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                                 emit(ev[2] if isinstance(ev[2], Rejection) else chunk.output(ev[2]), ev[1])
                         pending.clear()
                         return
-                    # each topic's bytes at once; a sample's message is a slice of them
+                    # each topic's bytes at once; a sample's message is a slice of them, and the
+                    # chunk's messages go to the writer at once (in the order of the input)
                     rows = [(abs_topic[rel], buf.tobytes(), buf.shape[1]) for rel, buf in encoded if rel in abs_topic]
                     logs = []
+                    out = []
                     for ev in pending:
                         if ev[0] == "copy":
-                            writer.write(ev[1], ev[2], ev[3])
+                            out.append(ev[1:])
                             continue
                         log_ns, k = ev[1], ev[2]
                         if isinstance(k, Rejection):
@@ -585,16 +569,18 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                             try:
                                 marker = marker_bytes(outputs.marker_array(chunk.output(k), model.anatomy, frame_id))
                             except MessageBuildError:  # as per sample: the sample is not published
+                                writer.write_many(out)
+                                out.clear()
                                 emit(chunk.output(k), log_ns)
                                 continue
-                        for topic, data, size in rows:
-                            writer.write(topic, log_ns, data[k * size:(k + 1) * size])
+                        out.extend([(topic, log_ns, data[k * size:(k + 1) * size]) for topic, data, size in rows])
                         if marker is not None:
-                            writer.write(markers_topic, log_ns, marker)
+                            out.append((markers_topic, log_ns, marker))
                             summary_markers[0] += 1
                             markers.taken(stamp)
                         joint.accepted += 1
                         logs.append((k, log_ns))
+                    writer.write_many(out)
                     if sink is not None and len(logs) == len(chunk):
                         sink.add_chunk(chunk, [ln for _, ln in logs])
                     elif sink is not None:  # some sample not published: the others one by one

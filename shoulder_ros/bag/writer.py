@@ -19,9 +19,9 @@ from pathlib import Path
 
 from ..model.validation import quote
 from .errors import OutputError
+from .mcap_records import takes_messages, write_messages
 
-__all__ = ["AtomicOutput", "BagWriter", "ProcessBagWriter", "STORAGES", "VERSIONS", "reliable_qos", "TEMP_PREFIX",
-           "remove_stale_partials", "writer_process_useful"]
+__all__ = ["AtomicOutput", "BagWriter", "STORAGES", "VERSIONS", "reliable_qos", "TEMP_PREFIX", "remove_stale_partials"]
 
 STORAGES = ("mcap", "sqlite3")
 VERSIONS = (8, 9)
@@ -191,6 +191,7 @@ class BagWriter:
             raise ValueError(f"flush interval must be a positive number of seconds, got {quote(flush_interval_s)}")
         self.flush_interval_s = None if flush_interval_s is None or storage != "mcap" else float(flush_interval_s)
         self._last_flush = None
+        self._fast = False  # mcap records written by write_messages (from open)
         self.flushes = 0
 
     def open(self) -> "BagWriter":
@@ -200,6 +201,7 @@ class BagWriter:
             self._writer.open()
         except OSError as err:
             raise OutputError(describe_os_error(err, self.shown_as)) from err
+        self._fast = takes_messages(self._writer)
         self._last_flush = time.monotonic()
         return self
 
@@ -257,12 +259,26 @@ class BagWriter:
 
     def write(self, key, log_ns: int, raw) -> None:
         """Write raw CDR bytes on the connection named ``key`` (its topic, or the key given)."""
-        conn = self._connections[key]
+        self.write_many(((key, log_ns, raw),))
+
+    def write_many(self, items) -> None:
+        """Write ``items``, (key, log time [ns], raw CDR bytes), in order: the bag :meth:`write`
+        gives called on each, in one pass (an mcap bag's records are joined and written once
+        per chunk, :func:`~shoulder_ros.bag.mcap_records.write_messages`)."""
+        conns, counts = self._connections, self.counts
+        todo = []
+        for key, log_ns, raw in items:
+            conn = conns[key]
+            todo.append((conn, int(log_ns), raw))
+            counts[conn.topic] += 1
         try:
-            self._writer.write(conn, int(log_ns), raw)
+            if self._fast:
+                write_messages(self._writer, todo)
+            else:
+                for conn, log_ns, raw in todo:
+                    self._writer.write(conn, log_ns, raw)
         except OSError as err:
             raise OutputError(describe_os_error(err, self.shown_as)) from err
-        self.counts[conn.topic] += 1
         if self.flush_interval_s is not None:
             self.flush_if_due()
 
@@ -275,201 +291,6 @@ class BagWriter:
     def abort(self) -> None:
         with contextlib.suppress(Exception):
             self._writer.abort()
-
-    @property
-    def total(self) -> int:
-        return sum(self.counts.values())
-
-
-# -- the bag written by a second process ------------------------------------------------------------
-#: messages handed to the writer process at once
-PROCESS_BATCH = 2048
-
-
-def writer_process_useful() -> bool:
-    """Whether a second process writing the bag can run beside this one: this is the main
-    process (not one of several workers, which keep every core busy already) of a POSIX machine
-    (the pipe's descriptor is handed to the writer process) with more than one core, and the
-    load of the last minute leaves one of them free. Writing through the pipe costs more CPU in
-    all than writing here (the messages are pickled and read again), so the second process
-    pays only when it has a core of its own."""
-    import multiprocessing as mp
-
-    cores = os.cpu_count() or 1
-    if os.name != "posix" or cores < 2 or mp.parent_process() is not None or mp.current_process().daemon:
-        return False
-    try:
-        load = os.getloadavg()[0]
-    except OSError:  # no load figure: the cores count alone
-        return True
-    return load <= cores - 1.0
-
-
-class ProcessBagWriter:
-    """:class:`BagWriter`'s interface, the bag written by a second process (rosbags' Writer there,
-    :mod:`shoulder_ros.bag.writer_process`).
-
-    ``write`` keeps the message and hands the writer process ``PROCESS_BATCH`` of them at a
-    time through a pipe (which blocks when the writer process lags, so little is held), so this
-    process spends a fraction of a microsecond per message instead of rosbags' few; the file is
-    the one :class:`BagWriter` writes with the same calls (same messages, same order). An error
-    of the writer process (a full disk) is raised at a later ``write`` or at :meth:`close`, as
-    :class:`~shoulder_ros.bag.errors.OutputError` naming ``shown_as``; :meth:`abort` (or the end
-    of this process) ends the writer process and leaves an incomplete bag, as :class:`BagWriter`
-    does. Worth it for long bags on a machine with a free core (:func:`writer_process_useful`):
-    in all it takes more CPU than :class:`BagWriter` (every message is pickled here and read
-    again there, and the process takes about 0.2 s of CPU to start), so it is faster only when
-    the writer process has a core to itself.
-    """
-
-    def __init__(self, path, *, storage: str = "mcap", version: int = 8, store=None, shown_as=None,
-                 batch: int = PROCESS_BATCH):
-        if storage not in STORAGES:
-            raise ValueError(f"storage must be one of {', '.join(STORAGES)}, got {quote(storage)}")
-        if version not in VERSIONS:
-            raise ValueError(f"bag version must be 8 or 9, got {quote(version)}")
-        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
-            raise ValueError(f"batch must be a positive number of messages, got {quote(batch)}")
-        self.path = Path(path)
-        self.shown_as = Path(shown_as) if shown_as is not None else self.path
-        self.storage, self.version, self.batch = storage, version, batch
-        self._store = store
-        self._keys: dict = {}  # key -> (connection number, topic)
-        self.counts: dict[str, int] = {}
-        self.types: dict[str, str] = {}
-        self._pending: list = []
-        self._conn = None
-        self._proc = None
-        self._closed = False
-
-    def open(self) -> "ProcessBagWriter":
-        # a new interpreter running writer_process.py by its path (not multiprocessing's spawn,
-        # which would run the caller's main script again, nor an import of this package); this
-        # package on its path all the same, for unpickling anything of it
-        import subprocess
-        import sys
-        from multiprocessing.connection import Pipe
-
-        self._conn, child = Pipe()
-        env = dict(os.environ)
-        here = Path(__file__).resolve()
-        root = str(here.parents[2])  # the folder holding shoulder_ros
-        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        code = "import runpy, sys; sys.argv = sys.argv[1:]; runpy.run_path(sys.argv[0], run_name='__main__')"
-        try:
-            self._proc = subprocess.Popen(
-                [sys.executable, "-c", code, str(here.with_name("writer_process.py")), str(child.fileno()),
-                 str(self.path), self.storage, str(self.version)],
-                pass_fds=(child.fileno(),), env=env, stdin=subprocess.DEVNULL)
-        except OSError as err:
-            self._conn.close()
-            raise OutputError(f"cannot start the process writing {self.shown_as}: {err.strerror or err}") from err
-        finally:
-            child.close()
-        return self
-
-    def _wait(self, timeout: float) -> bool:
-        """Wait up to ``timeout`` seconds for the writer process to end; whether it has."""
-        import subprocess
-
-        try:
-            self._proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            return False
-        return True
-
-    @property
-    def running(self) -> bool:
-        """Whether the writer process is still running."""
-        return self._proc is not None and self._proc.poll() is None
-
-    def __enter__(self) -> "ProcessBagWriter":
-        return self.open()
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-        return False
-
-    def has_topic(self, key) -> bool:
-        return key in self._keys
-
-    def add_topic(self, topic: str, msgtype: str, *, msgdef: str | None = None, digest: str | None = None,
-                  qos=(), key=None):
-        """Register a topic; ``msgdef``/``digest`` default to the type store's definition."""
-        key = topic if key is None else key
-        if key in self._keys:
-            raise ValueError(f"topic {key} added twice")
-        msgdef, digest = _definition(self._store, msgtype, msgdef, digest)
-        self._send(("t", topic, msgtype, msgdef, digest, list(qos)))
-        self._keys[key] = (len(self._keys), topic)
-        self.counts.setdefault(topic, 0)
-        self.types.setdefault(topic, msgtype)
-
-    def write(self, key, log_ns: int, raw) -> None:
-        """Write raw CDR bytes on the connection named ``key`` (its topic, or the key given)."""
-        i, topic = self._keys[key]
-        self._pending.append((i, int(log_ns), raw if type(raw) is bytes else bytes(raw)))
-        self.counts[topic] += 1
-        if len(self._pending) >= self.batch:
-            self._send_pending()
-
-    def _send_pending(self):
-        if self._pending:
-            batch, self._pending = self._pending, []
-            self._send(("b", batch))
-
-    def _send(self, msg):
-        if self._conn is None:
-            raise RuntimeError("the bag writer is not open")
-        if self._conn.poll():  # the writer process has failed
-            self._answer()
-        try:
-            self._conn.send(msg)
-        except (OSError, EOFError):  # the writer process is gone: what it said, if anything
-            self._answer()
-
-    def _answer(self):
-        """The writer process's answer: None when it closed the bag; raises its error otherwise."""
-        try:
-            kind, payload = self._conn.recv()
-        except (OSError, EOFError):
-            self._wait(5.0)
-            raise OutputError(f"the process writing {self.shown_as} ended "
-                              f"(exit code {self._proc.returncode})") from None
-        if kind == "closed":
-            return None
-        if isinstance(payload, OSError):
-            raise OutputError(describe_os_error(payload, self.shown_as)) from payload
-        raise payload
-
-    def close(self) -> None:
-        try:
-            self._send_pending()
-            self._send(("c",))
-            self._answer()
-        except BaseException:
-            self.abort()
-            raise
-        self._proc.wait()
-        self._conn.close()
-        self._closed = True
-
-    def abort(self) -> None:
-        if self._proc is None or self._closed:
-            return
-        with contextlib.suppress(Exception):
-            if self.running:
-                self._conn.send(("a",))
-        with contextlib.suppress(Exception):
-            if not self._wait(10.0):
-                self._proc.kill()
-                self._wait(5.0)
-        with contextlib.suppress(Exception):
-            self._conn.close()
-        self._closed = True
 
     @property
     def total(self) -> int:
