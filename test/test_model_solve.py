@@ -12,7 +12,7 @@ from scipy.optimize import lsq_linear, minimize
 from shoulder_ros.model import ShoulderModel, SolveStatus, StabilityState
 from shoulder_ros.model.config import DEFAULT_MODEL_FILE
 from shoulder_ros.model.kinematics import ArmState, girdle_of
-from shoulder_ros.model.loadsharing import LoadSharingSolver
+from shoulder_ros.model.loadsharing import LoadSharingSolver, solve_in_order
 from shoulder_ros.model.rotations import matrix_from_yxy
 
 RNG = np.random.default_rng(42)
@@ -241,6 +241,38 @@ def test_solution_independent_of_warm_start_history(model):
     fresh = ShoulderModel.from_config()
     again = [fresh.solve(q[k], qd[k], qdd[k]).muscle_forces for k in reversed(range(len(q)))][::-1]
     np.testing.assert_allclose(np.array(first), np.array(again), rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("n", [4, 6, 17])
+def test_solving_in_order_is_the_solver_sample_by_sample_bit_for_bit(n):
+    """solve_in_order (a warm start tried on windows of samples at once) gives every number, status
+    and the final warm start of LoadSharingSolver.solve called on each sample in turn: moment
+    arms and demands that drift (active sets kept for runs of samples, then changed), demands
+    beyond reach (best efforts, no warm start after them) and, with four muscles, active sets
+    that leave fewer than three free."""
+    rng = np.random.default_rng(n)
+    N = 900
+    s = np.linspace(0.0, 1.0, N)[:, None, None]
+    A0, A1 = rng.normal(0.0, 0.03, (3, n)), rng.normal(0.0, 0.03, (3, n))
+    A = A0 + (A1 - A0) * s + 0.004 * np.sin(40.0 * s * rng.uniform(0.5, 1.5, (3, n)))
+    D = np.einsum("kij,kj->ki", A, np.clip(rng.normal(0.5, 0.5, n) + 0.6 * np.sin(9.0 * s[:, 0, :] + np.arange(n)),
+                                           -0.2, 1.2))
+    D[400:420] *= 40.0  # beyond reach
+    D[700] = 0.0
+    one, many = LoadSharingSolver(n), LoadSharingSolver(n)
+    ref = [one.solve(A[k], D[k]) for k in range(N)]
+    act, status, resid, qps = solve_in_order(many, A, D)
+    assert np.array_equal(act, np.array([r.a for r in ref]))
+    assert status.tolist() == [int(r.status) for r in ref]
+    assert np.array_equal(resid, np.array([r.residual for r in ref]))
+    assert qps.tolist() == [int(r.qp_solves) for r in ref]
+    assert many.active_set == one.active_set
+    kinds = {int(r.status) for r in ref}
+    assert {int(SolveStatus.BOUNDED), int(SolveStatus.BEST_EFFORT)} <= kinds  # the cases it is meant to cover
+    # a warm start given at the start is the solver's too
+    one.active_set = many.active_set = ((0,), ())
+    ref = [one.solve(A[k], D[k]) for k in range(50)]
+    assert np.array_equal(solve_in_order(many, A[:50], D[:50])[0], np.array([r.a for r in ref]))
 
 
 def test_batch_equals_per_sample_solving_of_the_same_rates(model):

@@ -29,7 +29,7 @@ from .dynamics import FlexedArm, flexed_hand_point, force_offset, mass_propertie
 from .kinematics import ArmState, Rhythm, girdle_of
 from .fibres import default_fibres_file, load_fibres
 from .rhythm import rhythm_from_settings
-from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus, solve_many
+from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus, solve_in_order, solve_many
 from .rotations import (angular_velocity_from_yxy, axis_rotation, matrix_from_yxy, partial_velocities, yxy_from_matrix,
                         yxy_matrix_rows, yxy_rates_rows, yxy_rows)
 from .stability import (StabilityMonitor, StabilityState, force_angles, inside_region, locus, monitored,
@@ -352,15 +352,7 @@ class SolverState:
             D = np.hstack(D)
         if not self.in_order:
             return solve_many(self.solver, A, D)
-        N, _, m = A.shape
-        act = np.empty((N, m))
-        status = np.empty(N, dtype=np.int64)
-        resid = np.empty(N)
-        qps = np.empty(N, dtype=np.int64)
-        for k in range(N):
-            r = self.solver.solve(A[k], D[k])
-            act[k], status[k], resid[k], qps[k] = r.a, int(r.status), r.residual, r.qp_solves
-        return act, status, resid, qps
+        return solve_in_order(self.solver, A, D)
 
 
 #: reset states of the one-shot calls, per model, for reuse (a new state's set-up costs about

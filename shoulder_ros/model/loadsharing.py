@@ -425,6 +425,119 @@ def solve_many(solver: "LoadSharingSolver", A, D, max_iter: int = 12):
     return act, status, resid, qps
 
 
+def solve_in_order(solver: "LoadSharingSolver", A, D, first_window: int = 32):
+    """:meth:`LoadSharingSolver.solve` on each of many samples in order, A (N, 3, n), D (N, 3):
+    the results and the final warm start of the calls one by one, bit for bit.
+
+    A stream keeps its active set for most samples (98 % of a varied motion with the default
+    muscles): the warm start's exact solution is tried on a window of the following samples at
+    once (:func:`_try_active_set_many`, the arithmetic of :meth:`LoadSharingSolver._try_active_set`
+    in the same order, elementwise), accepted up to the first sample it fails on, which goes
+    through ``solver.solve``; the window doubles while every sample in it is accepted. Returns
+    (a (N, n), status (N,), residual (N,), qp_solves (N,)).
+    """
+    N, _, n = A.shape
+    act = np.empty((N, n))
+    status = np.empty(N, dtype=np.int64)
+    resid = np.empty(N)
+    qps = np.zeros(N, dtype=np.int64)
+    k, window = 0, first_window
+    while k < N:
+        active = solver._active
+        if active is not None:
+            stop = min(N, k + window)
+            tried = _try_active_set_many(A[k:stop], D[k:stop], *active, solver.tol_residual)
+            if tried is not None:
+                ok, x, r = tried
+                took = int(np.argmin(ok)) if not ok.all() else stop - k
+                act[k:k + took], resid[k:k + took] = x[:took], r[:took]
+                status[k:k + took] = int(SolveStatus.BOUNDED if (active[0] or active[1]) else SolveStatus.CLOSED_FORM)
+                window = 2 * window if k + took == stop else first_window
+                k += took
+                if k == N:
+                    break
+        r = solver.solve(A[k], D[k])
+        act[k], status[k], resid[k], qps[k] = r.a, int(r.status), r.residual, r.qp_solves
+        k += 1
+    return act, status, resid, qps
+
+
+def _try_active_set_many(A, D, lower, upper, tol: float):
+    """:meth:`LoadSharingSolver._try_active_set` of one active set on many samples, A (N, 3, n),
+    D (N, 3): (accepted (N,), a (N, n), residual (N,)), or None when the set leaves fewer than
+    three free variables. The same operations in the same order as the float code, elementwise
+    over the samples (the float code's running sums as cumulative sums, which add in the same
+    order), so the numbers and the decisions are the same bit for bit."""
+    n = A.shape[-1]
+    layout = _active_layout(n, lower, upper)
+    if layout is None:
+        return None
+    free, lo, hi, is_free, bound_value = layout
+    N = A.shape[0]
+    b = D.T
+    for j in upper:
+        b = b - A[:, :, j].T
+    b0, b1, b2 = b
+    F = A[:, :, free]
+    terms = np.zeros((N, 3, 3, len(free) + 1))  # a leading zero: the float sums start at 0.0
+    np.multiply(F[:, :, None, :], F[:, None, :, :], out=terms[..., 1:])
+    M = np.cumsum(terms, axis=-1)[..., -1]  # _gram
+    a, b_, c, d, e, f = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2], M[:, 1, 1], M[:, 1, 2], M[:, 2, 2]
+    # _solve_spd3
+    c00 = d * f - e * e
+    c01 = c * e - b_ * f
+    c02 = b_ * e - c * d
+    det = a * c00 + b_ * c01 + c * c02
+    scale = (a + d + f) / 3.0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        regular = (det > 1e-12 * scale * scale * scale) & np.isfinite(det)
+        c11 = a * f - c * c
+        c12 = b_ * c - a * e
+        c22 = a * d - b_ * b_
+        inv = 1.0 / det
+        l0 = ((c00 * b0 + c01 * b1 + c02 * b2) * inv)[:, None]
+        l1 = ((c01 * b0 + c11 * b1 + c12 * b2) * inv)[:, None]
+        l2 = ((c02 * b0 + c12 * b1 + c22 * b2) * inv)[:, None]
+        g = l0 * A[:, 0, :] + l1 * A[:, 1, :] + l2 * A[:, 2, :]  # _combine
+        ok = regular & ~((g < lo) | (g > hi)).any(axis=1)  # the free ones in the box, the bound ones' signs
+        out = np.where(is_free, np.minimum(np.maximum(g, 0.0), 1.0), bound_value)
+        terms = np.zeros((N, 3, n + 1))
+        np.multiply(A, out[:, None, :], out=terms[..., 1:])
+        e_ = np.cumsum(terms, axis=-1)[..., -1] - D  # _resid
+        e_ = e_ * e_
+        r = np.sqrt(((0.0 + e_[:, 0]) + e_[:, 1]) + e_[:, 2])
+        ok &= ~(r > tol)
+    return ok, out, r
+
+
+_LAYOUTS: dict = {}
+
+
+def _active_layout(n: int, lower, upper):
+    """For an active set of ``n`` variables: (free indices, lower and upper limits of the exact
+    solution's entries that pass the KKT test (:meth:`LoadSharingSolver._kkt`'s), which entries
+    are free, the bound entries' values), or None with fewer than three free variables; kept
+    for the sets met before."""
+    key = (n, lower, upper)
+    got = _LAYOUTS.get(key)
+    if got is None and key not in _LAYOUTS:
+        free = [j for j in range(n) if j not in lower and j not in upper]
+        if len(free) >= 3:
+            slack = 1e-9
+            lo, hi = np.full(n, -slack), np.full(n, 1.0 + slack)
+            lo[list(lower)], hi[list(lower)] = -np.inf, slack
+            lo[list(upper)], hi[list(upper)] = 1.0 - slack, np.inf
+            is_free = np.zeros(n, dtype=bool)
+            is_free[free] = True
+            bound_value = np.zeros(n)
+            bound_value[list(upper)] = 1.0
+            got = (free, lo, hi, is_free, bound_value)
+        if len(_LAYOUTS) > 4096:
+            _LAYOUTS.clear()
+        _LAYOUTS[key] = got
+    return got
+
+
 def _gram(Ar, idx):
     """Rows of A[:, idx] A[:, idx]^T (symmetric 3x3) from A given as three lists."""
     a0, a1, a2 = Ar
