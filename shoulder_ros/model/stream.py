@@ -279,7 +279,7 @@ class _GapCounter:
         if self.period is None:
             self._learn.append(dt_ns)
             if len(self._learn) >= 8:
-                self.period = float(np.median(self._learn))
+                self.period = _median(self._learn)
                 self._regular.extend(self._learn)
                 self._learn = []
             return 0
@@ -304,7 +304,7 @@ class _GapCounter:
         self._regular.append(dt_ns)
         self._since += 1
         if self._since >= 16:
-            self.period = float(np.median(self._regular))
+            self.period = _median(self._regular)
             self._since = 0
         return 0
 
@@ -315,7 +315,7 @@ class _GapCounter:
         if max(steps) > self.STEADY * min(steps):
             return 0
         taken_back = -sum(n for _, n in self._streak)
-        self.period = float(np.median(steps))
+        self.period = _median(steps)
         self._regular.clear()
         self._regular.extend(steps)
         self._streak.clear()
@@ -323,6 +323,15 @@ class _GapCounter:
         self._since = 0
         self._credit = 0
         return taken_back
+
+
+def _median(steps) -> float:
+    """The median of a few integer steps [ns], as ``float(numpy.median(steps))`` gives it (the
+    mean of the two middle ones for an even count) for steps below 2**52 ns, without numpy's
+    cost on a handful of numbers."""
+    s = sorted(steps)
+    m = len(s) // 2
+    return float(s[m]) if len(s) % 2 else (s[m - 1] + s[m]) / 2
 
 
 def _copy_state(state: dict) -> dict:
