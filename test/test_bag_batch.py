@@ -444,6 +444,13 @@ def test_chunk_encoder_writes_the_bytes_of_the_per_sample_messages(preset):
         ref = outputs.sample_messages(chunk.output(k), "glenoid", mode, model)
         for (rel, buf), (_, typ, fields) in zip(encoded, ref):
             assert buf[k].tobytes() == codec.serialize(typ, fields, store), (k, rel)
+    # only the chosen topics (the node's output_topics) are laid out and encoded
+    chosen = [outputs.STABILITY_TOPIC, outputs.CONTACT_TOPIC]
+    few = ChunkEncoder(chunk.output(0), "glenoid", mode, model, store, chosen)
+    got = few.encode(chunk)
+    assert [rel for rel, _ in got] == [rel for rel in outputs.TOPICS if rel in chosen] and few.mismatches == 0
+    for rel, buf in got:
+        assert np.array_equal(buf, dict(encoded)[rel])
     # a chunk whose first sample differs from its per-sample bytes (here: a result field
     # changed behind the table's back) turns the encoder off instead of writing wrong bytes
     chunk.result.anterior_margin = chunk.result.anterior_margin.copy()

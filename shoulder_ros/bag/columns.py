@@ -198,18 +198,22 @@ class _Layout:
 class ChunkEncoder:
     """CDR bytes of every per-sample message of a chunk, laid out once per run from a real sample.
 
+    ``topics``: the relative names (of :data:`~shoulder_ros.outputs.TOPICS`) to encode, e.g. the
+    node's ``output_topics``; None: all.
+
     ``ok`` is false when the layout could not be learnt (then :meth:`encode` returns None and
     the caller builds the messages sample by sample). ``checked``/``mismatches`` count the
     samples compared byte for byte with the per-sample path.
     """
 
-    def __init__(self, first, frame_id: str, mode: str, model, store):
+    def __init__(self, first, frame_id: str, mode: str, model, store, topics=None):
         self.frame_id, self.mode, self.model, self.store = frame_id, mode, model, store
+        self.topics = None if topics is None else tuple(topics)  # relative names; None: every topic
         self.checked = 0
         self.mismatches = 0
         self.layouts = None
         try:
-            msgs = outputs.sample_messages(first, frame_id, mode, model)
+            msgs = outputs.sample_messages(first, frame_id, mode, model, self.topics)
             cols = _columns(_one(first.result), [first.stamp_ns])
             layouts = []
             for rel, typ, fields in msgs:
@@ -239,7 +243,7 @@ class ChunkEncoder:
         out = [(rel, lay.encode(cols[rel], n)) for rel, lay in self.layouts]
         try:
             ref = [serialize(typ, fields, self.store) for _, typ, fields in
-                   outputs.sample_messages(chunk.output(0), self.frame_id, self.mode, self.model)]
+                   outputs.sample_messages(chunk.output(0), self.frame_id, self.mode, self.model, self.topics)]
         except MessageBuildError:  # the per-sample path counts and reports it
             return None
         self.checked += 1

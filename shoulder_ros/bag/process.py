@@ -540,7 +540,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                     encoded = None
                     if len(chunk):
                         if encoder is None:
-                            encoder = ChunkEncoder(chunk.output(0), frame_id, mode, model, store)
+                            encoder = ChunkEncoder(chunk.output(0), frame_id, mode, model, store, list(abs_topic))
                         encoded = encoder.encode(chunk)
                     if encoded is None:  # the per-sample dictionaries
                         for ev in pending:
@@ -552,7 +552,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                         return
                     # each topic's bytes at once; a sample's message is a slice of them, and the
                     # chunk's messages go to the writer at once (in the order of the input)
-                    rows = [(abs_topic[rel], buf.tobytes(), buf.shape[1]) for rel, buf in encoded if rel in abs_topic]
+                    rows = [(abs_topic[rel], buf.tobytes(), buf.shape[1]) for rel, buf in encoded]
                     logs = []
                     out = []
                     for ev in pending:
