@@ -321,6 +321,27 @@ def _live_run(rx: _Receiver, rate_hz: float, duration_s: float, env: dict, work:
     return res
 
 
+def _start(program_args, name: str, work: Path, env: dict):
+    """A Python program of the benchmark as a child process, its output in ``work``/``name``.log."""
+    log = open(work / f"{name}.log", "w")
+    proc = subprocess.Popen([sys.executable, *program_args], env=env, stdout=log, stderr=subprocess.STDOUT)
+    return proc, log
+
+
+def _relay_runs(context, rates, duration_s: float, env: dict, work: Path) -> list:
+    """The relay node that computes nothing, run at each rate; its runs."""
+    proc, log = _start([PROGRAM, "live-relay"], "relay", work, env)
+    rx = _Receiver(context, "/bench_relay")
+    try:
+        if not rx.spin_until(lambda: rx.sub.get_publisher_count() >= 1, 60.0):
+            raise RuntimeError("the relay did not come up within 60 s:\n" + _log_tail(work / "relay.log"))
+        return [_live_run(rx, r, duration_s, env, work, False, seed=1, server_pid=proc.pid) for r in rates]
+    finally:
+        rx.close()
+        _stop(proc)
+        log.close()
+
+
 def bench_live(rates=LIVE_RATES, duration_s: float = 10.0, *, search=LIVE_SEARCH, relay: bool = True,
                node_args=(), domain_id: int | None = None, workdir=None) -> dict:
     """End-to-end latency of ``stability_node`` at each input rate, drops, highest rate kept up with.
@@ -358,9 +379,7 @@ def bench_live(rates=LIVE_RATES, duration_s: float = 10.0, *, search=LIVE_SEARCH
               "scheduler_jitter": scheduler_jitter(min(2.0, max(duration_s, 0.5)))}
     try:
         def start(program_args, name):
-            log = open(work / f"{name}.log", "w")
-            proc = subprocess.Popen([sys.executable, *program_args], env=env, stdout=log, stderr=subprocess.STDOUT)
-            return proc, log
+            return _start(program_args, name, work, env)
 
         node, log = start(["-m", "shoulder_ros.node.stability_node", "--ros-args", *node_args], "stability_node")
         rx = _Receiver(context, "/stability_node")
@@ -385,18 +404,7 @@ def bench_live(rates=LIVE_RATES, duration_s: float = 10.0, *, search=LIVE_SEARCH
         first_fail = next((run["rate_hz"] for run in result["runs"] + result["search"] if not run["kept_up"]), None)
         result["first_rate_not_kept_up_hz"] = first_fail
         if relay:
-            proc, log = start([PROGRAM, "live-relay"], "relay")
-            rx = _Receiver(context, "/bench_relay")
-            try:
-                if not rx.spin_until(lambda: rx.sub.get_publisher_count() >= 1, 60.0):
-                    raise RuntimeError("the relay did not come up within 60 s:\n" + _log_tail(work / "relay.log"))
-                for r in rates:
-                    result["relay"].append(_live_run(rx, r, duration_s, env, work, False, seed=1,
-                                                     server_pid=proc.pid))
-            finally:
-                rx.close()
-                _stop(proc)
-                log.close()
+            result["relay"] = _relay_runs(context, rates, duration_s, env, work)
     finally:
         context.try_shutdown()
         _restore_env(saved)
@@ -454,9 +462,7 @@ def bench_topic_costs(rate_hz: float = 1000.0, duration_s: float = 10.0, *, roun
     nodes = []
     try:
         def start(program_args, name):
-            log = open(work / f"{name}.log", "w")
-            proc = subprocess.Popen([sys.executable, *program_args], env=env, stdout=log, stderr=subprocess.STDOUT)
-            return proc, log
+            return _start(program_args, name, work, env)
 
         for k, (label, topics) in enumerate(configurations, start=1):
             ns = f"/topics{k}"
@@ -488,17 +494,7 @@ def bench_topic_costs(rate_hz: float = 1000.0, duration_s: float = 10.0, *, roun
             log.close()
     try:
         if relay:
-            proc, log = start([PROGRAM, "live-relay"], "relay")
-            rx = _Receiver(context, "/bench_relay")
-            try:
-                if not rx.spin_until(lambda: rx.sub.get_publisher_count() >= 1, 60.0):
-                    raise RuntimeError("the relay did not come up within 60 s:\n" + _log_tail(work / "relay.log"))
-                result["relay"].append(_live_run(rx, rate_hz, duration_s, env, work, False, seed=1,
-                                                 server_pid=proc.pid))
-            finally:
-                rx.close()
-                _stop(proc)
-                log.close()
+            result["relay"] = _relay_runs(context, [rate_hz], duration_s, env, work)
     finally:
         context.try_shutdown()
         _restore_env(saved)
