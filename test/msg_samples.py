@@ -139,3 +139,17 @@ def _convert(value: Any, node: tuple[Any, Any], typestore: Any) -> Any:
             return np.array(list(value), dtype=_NUMPY_DTYPES[elem_detail[0]])
         return [_convert(item, (elem_kind, elem_detail), typestore) for item in value]
     raise ValueError(f'unsupported rosbags node kind {kind!r} for value {value!r}')
+
+
+def stream_run(duration: float = 2.0, rate_hz: float = 50.0):
+    """(model, stream, outputs): the default model's stream over the paper's motion, sample by
+    sample, as the node runs it (the rejected samples left out)."""
+    from shoulder_ros.model import ShoulderModel
+    from shoulder_ros.model.stream import DEFAULT_JOINT_NAMES, StabilityStream
+    from shoulder_ros.motions import builtin_motion
+
+    model = ShoulderModel.from_config()
+    stream = StabilityStream(model)
+    t, q = builtin_motion("abduction_external_rotation", duration=duration, rate_hz=rate_hz)
+    outs = [stream.process(1_000_000_000 + int(round(tk * 1e9)), DEFAULT_JOINT_NAMES, qk) for tk, qk in zip(t, q)]
+    return model, stream, [o for o in outs if hasattr(o, "result")]

@@ -13,20 +13,13 @@ import pytest
 
 from shoulder_ros import outputs
 from shoulder_ros import codec
-from shoulder_ros.model import ShoulderModel
-from shoulder_ros.model.stream import DEFAULT_JOINT_NAMES, StabilityStream
-from shoulder_ros.motions import builtin_motion
 
-from msg_samples import MUSCLES, full_estimate, full_muscle_forces, plain as rclpy_plain
+from msg_samples import MUSCLES, full_estimate, full_muscle_forces, plain as rclpy_plain, stream_run
 
 
 @pytest.fixture(scope="module")
 def stream_outputs():
-    model = ShoulderModel.from_config()
-    stream = StabilityStream(model)
-    t, q = builtin_motion("abduction_external_rotation", duration=2.0, rate_hz=50)
-    outs = [stream.process(1_000_000_000 + int(round(tk * 1e9)), DEFAULT_JOINT_NAMES, qk) for tk, qk in zip(t, q)]
-    return model, stream, [o for o in outs if hasattr(o, "result")]
+    return stream_run()
 
 
 def test_every_shoulder_msgs_type_is_registered():

@@ -17,21 +17,17 @@ import numpy as np
 import pytest
 
 from shoulder_ros import codec, outputs
-from shoulder_ros.model import ShoulderModel
 from shoulder_ros.model.stability import StabilityState
-from shoulder_ros.model.stream import DEFAULT_JOINT_NAMES, StabilityStream
-from shoulder_ros.motions import builtin_motion
+
+from msg_samples import stream_run
 
 MT = outputs.MARKERS_TYPE
 
 
 @pytest.fixture(scope="module")
 def run():
-    model = ShoulderModel.from_config()
-    stream = StabilityStream(model)
-    t, q = builtin_motion("abduction_external_rotation", duration=2.0, rate_hz=50)
-    outs = [stream.process(1_000_000_000 + int(round(tk * 1e9)), DEFAULT_JOINT_NAMES, qk) for tk, qk in zip(t, q)]
-    return model, [o for o in outs if hasattr(o, "result")]
+    model, _, outs = stream_run()
+    return model, outs
 
 
 def rosbags_bytes(fields, store):
