@@ -44,17 +44,19 @@ def write_messages(writer, items) -> None:
     counts, stats = writer.counts, storage.channel_stats
     head = _MESSAGE_HEAD.pack
     chunk = storage.chunk
+    index = chunk.msgs
     pos = chunk.bio.tell()
     parts = []
+    put = parts.append
     lo = hi = None
     for conn, ts, data in items:
         if type(data) is not bytes:
             data = bytes(data)
         cid = conn.id
         size = len(data)
-        chunk.msgs[cid].append((ts, pos))
-        parts.append(head(5, 22 + size, cid, 0, ts, ts))
-        parts.append(data)
+        index[cid].append((ts, pos))
+        put(head(5, 22 + size, cid, 0, ts, ts))
+        put(data)
         pos += 31 + size
         stats[cid] += 1
         counts[cid] += 1
@@ -67,6 +69,7 @@ def write_messages(writer, items) -> None:
         if pos > _CHUNK_LIMIT:
             _close(writer, chunk, parts, lo, hi)
             chunk, parts, lo = storage.chunk, [], None
+            index, put = chunk.msgs, parts.append
             pos = chunk.bio.tell()
     if parts:
         _close(writer, chunk, parts, lo, hi, close=False)

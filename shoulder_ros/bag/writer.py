@@ -259,18 +259,24 @@ class BagWriter:
 
     def write(self, key, log_ns: int, raw) -> None:
         """Write raw CDR bytes on the connection named ``key`` (its topic, or the key given)."""
-        self.write_many(((key, log_ns, raw),))
+        conn = self._connections[key]
+        self._put(((conn, int(log_ns), raw),))
+        self.counts[conn.topic] += 1
 
     def write_many(self, items) -> None:
         """Write ``items``, (key, log time [ns], raw CDR bytes), in order: the bag :meth:`write`
         gives called on each, in one pass (an mcap bag's records are joined and written once
         per chunk, :func:`~shoulder_ros.bag.mcap_records.write_messages`)."""
-        conns, counts = self._connections, self.counts
-        todo = []
-        for key, log_ns, raw in items:
-            conn = conns[key]
-            todo.append((conn, int(log_ns), raw))
-            counts[conn.topic] += 1
+        from collections import Counter
+
+        conns = self._connections
+        items = items if isinstance(items, (list, tuple)) else list(items)
+        self._put([(conns[key], int(log_ns), raw) for key, log_ns, raw in items])
+        for key, n in Counter([key for key, _, _ in items]).items():
+            self.counts[conns[key].topic] += n
+
+    def _put(self, todo) -> None:
+        """(connection, log time, bytes) in order into the bag; an OSError as OutputError."""
         try:
             if self._fast:
                 write_messages(self._writer, todo)
