@@ -285,21 +285,27 @@ def _resolve(c, pending):
     return [p if isinstance(p, Rejection) else res[p] for p in pending]
 
 
-def test_a_sample_rejected_after_its_solve_replays_the_chunk_through_the_stream():
-    # A model whose results turn NaN when the hand holds more than 3 kg: those samples are
-    # rejected after their solve and do not become the stream's last stamp, so a repeat of
-    # their stamp is solved (not a duplicate). The chunk with them is replayed sample by sample.
-    class Fragile(ShoulderModel):
-        def _mass_properties(self, st, m, hl, ef=None):
-            mp = super()._mass_properties(st, m, hl, ef)
-            bad = np.asarray(hl) > 3.0
-            if np.any(bad):
-                return type(mp)(np.where(bad, np.nan, mp.mass) if m.batch else float("nan"), mp.com, mp.inertia)
-            return mp
+class _Fragile(ShoulderModel):
+    """A model whose results turn NaN when the hand holds more than 3 kg."""
 
-    def model():
-        base = ShoulderModel.from_config()
-        return Fragile(base.anatomy, base.settings)
+    def _mass_properties(self, st, m, hl, ef=None):
+        mp = super()._mass_properties(st, m, hl, ef)
+        bad = np.asarray(hl) > 3.0
+        if np.any(bad):
+            return type(mp)(np.where(bad, np.nan, mp.mass) if m.batch else float("nan"), mp.com, mp.inertia)
+        return mp
+
+
+def _fragile_model():
+    base = ShoulderModel.from_config()
+    return _Fragile(base.anatomy, base.settings)
+
+
+def test_a_sample_rejected_after_its_solve_replays_the_chunk_through_the_stream():
+    # Samples with more than 3 kg in the hand are rejected after their solve and do not become
+    # the stream's last stamp, so a repeat of their stamp is solved (not a duplicate). The
+    # chunk with them is replayed sample by sample.
+    model = _fragile_model
 
     J = list(DEFAULT_JOINT_NAMES)
     samples = []
@@ -325,6 +331,20 @@ def test_a_sample_rejected_after_its_solve_replays_the_chunk_through_the_stream(
             assert int(x.result.state) == int(y.result.state) and x.stamp_ns == y.stamp_ns
         else:
             assert x.reason == y.reason
+
+
+def test_a_replayed_chunk_is_counted_in_the_bag_summary(tmp_path):
+    # a hand load of 5 kg for part of the session: its chunks replay through the stream, the
+    # summary says how many, and the bag equals the per-sample run's
+    records = [r for r in session(duration=1.0, extras=False)]
+    records += [("/hand_load", F64, T0 + 400 * MS, {"data": 5.0}), ("/hand_load", F64, T0 + 600 * MS, {"data": 1.0})]
+    bag = write_bag(tmp_path / "in", records)
+    got = process_bag(bag, tmp_path / "chunked", ProcessOptions(chunk_samples=16), model=_fragile_model())
+    ref = process_bag(bag, tmp_path / "per_sample", ProcessOptions(batch=False), model=_fragile_model())
+    assert 1 <= got.chunks_replayed < got.chunks and ref.chunks == ref.chunks_replayed == 0, got.lines()
+    assert f"{got.chunks_replayed} of {got.chunks} chunks replayed sample by sample" in "\n".join(got.lines())
+    assert got.joint.rejected["non_finite_output"] == ref.joint.rejected["non_finite_output"] >= 15
+    compare_bags(tmp_path / "per_sample", tmp_path / "chunked", set(read_bag(bag)))
 
 
 def test_chunked_stream_equals_the_stream_field_by_field_and_its_counters():

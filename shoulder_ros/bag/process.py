@@ -220,6 +220,8 @@ class ProcessSummary:
     bag_duration_s: float = 0.0
     elapsed_s: float = 0.0
     recovered: str | None = None  # what was read of an unfinished or damaged input file
+    chunks: int = 0  # chunks of the batch path solved
+    chunks_replayed: int = 0  # of them, replayed sample by sample through the stream
 
     @property
     def processed(self) -> int:
@@ -257,6 +259,9 @@ class ProcessSummary:
                    f"{self.pauses} pauses between sessions, "
                    f"{self.zero_stamps} zero stamps (log time used), {self.infeasible_solves} infeasible solves, "
                    f"{self.failed_solves} failed, {self.unstable_samples} unstable samples")
+        if self.chunks_replayed:
+            out.append(f"  {self.chunks_replayed} of {self.chunks} chunks replayed sample by sample (a sample the "
+                       f"stream rejected after its solve, or a batch solve that failed)")
         rate = self.processed / self.elapsed_s if self.elapsed_s > 0 else 0.0
         out.append(f"  took {self.elapsed_s:.2f} s ({rate:.0f} samples/s)")
         return out
@@ -528,7 +533,9 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                 def flush():
                     nonlocal encoder
                     chunk = chunker.solve()
+                    summary.chunks += chunk is None or len(chunk) > 0
                     if chunk is None:  # replayed through the stream sample by sample
+                        summary.chunks_replayed += 1
                         replayed = iter(chunker.replayed)
                         for ev in pending:
                             if ev[0] == "copy":
