@@ -151,6 +151,8 @@ def assert_same_summary(ref, got):
         d.pop("elapsed_s")
         d.pop("output")
         d.pop("csv")
+    assert a.pop("chunks") == 0 and a.pop("chunks_replayed") == 0  # the per-sample run solves no chunk
+    assert b.pop("chunks") >= 1 and b.pop("chunks_replayed") == 0
     assert a == b
 
 
