@@ -30,6 +30,7 @@ Every returned force is finite and within the bounds.
 from __future__ import annotations
 
 import enum
+import functools
 import math
 from dataclasses import dataclass
 
@@ -58,6 +59,11 @@ class LoadSharingResult:
 
 
 _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+#: how far an exact active-set solution may pass a bound, or a bound's multiplier have the wrong
+#: sign, and still pass the KKT test (normalised forces)
+KKT_SLACK = 1e-9
+#: a 3x3 Gram matrix counts as singular below this determinant relative to its mean diagonal cubed
+SINGULAR_DET = 1e-12
 
 
 def _dense_csc(blocks_rows: int, cols: int):
@@ -166,7 +172,7 @@ class LoadSharingSolver:
         if lam is None:
             return None
         g = _combine(Ar, lam, range(n))  # stationarity: a_free = g_free
-        slack = 1e-9
+        slack = KKT_SLACK
         for j in free:
             if g[j] < -slack or g[j] > 1.0 + slack:
                 return None
@@ -206,7 +212,7 @@ class LoadSharingSolver:
         Ar = A.tolist()
         lower = set(int(j) for j in np.flatnonzero(a <= tol))
         upper = set(int(j) for j in np.flatnonzero(a >= 1.0 - tol))
-        slack = 1e-9
+        slack = KKT_SLACK
         for _ in range(max_iter):
             # at least three free variables are needed to meet three moment equations
             while self.n - len(lower) - len(upper) < 3:
@@ -364,7 +370,7 @@ def solve_many(solver: "LoadSharingSolver", A, D, max_iter: int = 12):
     act = np.zeros((N, n))
     status = np.full(N, int(SolveStatus.BOUNDED), dtype=np.int64)
     qps = np.zeros(N, dtype=np.int64)
-    slack, tol = 1e-9, solver.tol_residual
+    slack, tol = KKT_SLACK, solver.tol_residual
     lower = np.zeros((N, n), dtype=bool)
     upper = np.zeros((N, n), dtype=bool)
     todo = np.ones(N, dtype=bool)
@@ -379,7 +385,7 @@ def solve_many(solver: "LoadSharingSolver", A, D, max_iter: int = 12):
         b = D[idx] - (Ai * U[:, None, :]).sum(axis=-1)
         M = Af @ np.swapaxes(Af, -1, -2)
         tr = np.trace(M, axis1=-2, axis2=-1) / 3.0
-        regular = (np.linalg.det(M) > 1e-12 * tr**3) & (free.sum(axis=-1) >= 3)
+        regular = (np.linalg.det(M) > SINGULAR_DET * tr**3) & (free.sum(axis=-1) >= 3)
         g = np.zeros((idx.size, n))
         if regular.any():
             lam = np.linalg.solve(M[regular], b[regular][..., None])[..., 0]
@@ -443,7 +449,7 @@ def solve_in_order(solver: "LoadSharingSolver", A, D, first_window: int = 32):
     qps = np.zeros(N, dtype=np.int64)
     k, window = 0, first_window
     while k < N:
-        active = solver._active
+        active = solver.active_set
         if active is not None:
             stop = min(N, k + window)
             tried = _try_active_set_many(A[k:stop], D[k:stop], *active, solver.tol_residual)
@@ -490,7 +496,7 @@ def _try_active_set_many(A, D, lower, upper, tol: float):
     det = a * c00 + b_ * c01 + c * c02
     scale = (a + d + f) / 3.0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        regular = (det > 1e-12 * scale * scale * scale) & np.isfinite(det)
+        regular = (det > SINGULAR_DET * scale * scale * scale) & np.isfinite(det)
         c11 = a * f - c * c
         c12 = b_ * c - a * e
         c22 = a * d - b_ * b_
@@ -510,32 +516,23 @@ def _try_active_set_many(A, D, lower, upper, tol: float):
     return ok, out, r
 
 
-_LAYOUTS: dict = {}
-
-
+@functools.lru_cache(maxsize=4096)
 def _active_layout(n: int, lower, upper):
     """For an active set of ``n`` variables: (free indices, lower and upper limits of the exact
     solution's entries that pass the KKT test (:meth:`LoadSharingSolver._kkt`'s), which entries
     are free, the bound entries' values), or None with fewer than three free variables; kept
-    for the sets met before."""
-    key = (n, lower, upper)
-    got = _LAYOUTS.get(key)
-    if got is None and key not in _LAYOUTS:
-        free = [j for j in range(n) if j not in lower and j not in upper]
-        if len(free) >= 3:
-            slack = 1e-9
-            lo, hi = np.full(n, -slack), np.full(n, 1.0 + slack)
-            lo[list(lower)], hi[list(lower)] = -np.inf, slack
-            lo[list(upper)], hi[list(upper)] = 1.0 - slack, np.inf
-            is_free = np.zeros(n, dtype=bool)
-            is_free[free] = True
-            bound_value = np.zeros(n)
-            bound_value[list(upper)] = 1.0
-            got = (free, lo, hi, is_free, bound_value)
-        if len(_LAYOUTS) > 4096:
-            _LAYOUTS.clear()
-        _LAYOUTS[key] = got
-    return got
+    for the sets met before (the arrays are shared: read only)."""
+    free = [j for j in range(n) if j not in lower and j not in upper]
+    if len(free) < 3:
+        return None
+    lo, hi = np.full(n, -KKT_SLACK), np.full(n, 1.0 + KKT_SLACK)
+    lo[list(lower)], hi[list(lower)] = -np.inf, KKT_SLACK
+    lo[list(upper)], hi[list(upper)] = 1.0 - KKT_SLACK, np.inf
+    is_free = np.zeros(n, dtype=bool)
+    is_free[free] = True
+    bound_value = np.zeros(n)
+    bound_value[list(upper)] = 1.0
+    return free, lo, hi, is_free, bound_value
 
 
 def _gram(Ar, idx):
@@ -577,7 +574,7 @@ def _solve_spd3(M, b):
     c02 = b_ * e - c * d
     det = a * c00 + b_ * c01 + c * c02
     scale = (a + d + f) / 3.0
-    if not (det > 1e-12 * scale * scale * scale) or not math.isfinite(det):
+    if not (det > SINGULAR_DET * scale * scale * scale) or not math.isfinite(det):
         return None
     c11 = a * f - c * c
     c12 = b_ * c - a * e
