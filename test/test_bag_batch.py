@@ -307,8 +307,6 @@ def test_a_sample_rejected_after_its_solve_replays_the_chunk_through_the_stream(
     # Samples with more than 3 kg in the hand are rejected after their solve and do not become
     # the stream's last stamp, so a repeat of their stamp is solved (not a duplicate). The
     # chunk with them is replayed sample by sample.
-    model = _fragile_model
-
     J = list(DEFAULT_JOINT_NAMES)
     samples = []
     for k in range(60):
@@ -319,9 +317,9 @@ def test_a_sample_rejected_after_its_solve_replays_the_chunk_through_the_stream(
         samples.append(("sample", (ns, J, pose, (), None, 0.0)))
         if 20 <= k < 40 and k % 5 == 0:
             samples.append(("sample", (ns, J, pose, (), None, 0.0)))  # the same stamp again
-    a = StabilityStream(model())
+    a = StabilityStream(_fragile_model())
     ref = _feed(a, samples, False)
-    c = ChunkedStream(StabilityStream(model()), 16)
+    c = ChunkedStream(StabilityStream(_fragile_model()), 16)
     got = _feed(c, samples, True)
     assert c.fallbacks >= 1
     assert [type(x) for x in ref] == [type(x) for x in got]

@@ -80,7 +80,7 @@ def test_the_file_is_rosbags_own_byte_for_byte(tmp_path, version, runs):
     assert sorted(back) == sorted(msgs)
 
 
-def test_sqlite3_and_compressed_bags_go_through_rosbags(tmp_path):
+def test_sqlite3_compressed_bags_and_another_rosbags_release_go_through_rosbags(tmp_path, monkeypatch):
     msgs = _messages(3, 200)
     w = BagWriter(tmp_path / "db", storage="sqlite3").open()
     assert not w._fast
@@ -102,3 +102,15 @@ def test_sqlite3_and_compressed_bags_go_through_rosbags(tmp_path):
     finally:
         rw.close()
     assert not takes_messages(object())
+    # another rosbags release may lay the records out otherwise: its own writer writes them
+    from shoulder_ros.bag import mcap_records
+
+    monkeypatch.setattr(mcap_records, "_rosbags_release", lambda: "0.12.0")
+    other = BagWriter(tmp_path / "other").open()
+    assert not other._fast
+    for t in ("/t0", "/t1", "/t2"):
+        other.add_topic(t, TYPE, msgdef=DEF, digest=DIGEST)
+    other.write_many(msgs)
+    other.close()
+    with Reader(tmp_path / "other") as r:
+        assert sorted((c.topic, ts, bytes(raw)) for c, ts, raw in r.messages()) == sorted(msgs)

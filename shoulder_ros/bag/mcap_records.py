@@ -4,13 +4,15 @@ rosbags' mcap writer builds each Message record in its own buffer (about 8-12 us
 on the 2-vCPU AMD EPYC of docs/performance.md); :func:`write_messages` writes the same bytes,
 index entries, chunk boundaries and counts for a run of messages with one join per chunk, and
 :func:`_close_chunk` packs a chunk's message index at once. Both follow rosbags 0.11.9 (the
-release pinned in requirements/base.txt); :func:`takes_messages` checks the writer has the
+release pinned in requirements/base.txt); :func:`takes_messages` checks that release and the
 attributes they use, else the caller writes through rosbags message by message. The tests
 compare the files with rosbags' own, byte for byte (test/test_bag_mcap_records.py).
 """
 
 from __future__ import annotations
 
+import functools
+import importlib.metadata
 import struct
 
 __all__ = ["takes_messages", "write_messages"]
@@ -22,9 +24,24 @@ _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 _CHUNK_LIMIT = 2**20
 
 
+#: the rosbags release whose mcap bytes these functions write
+ROSBAGS_RELEASE = "0.11.9"
+
+
+@functools.lru_cache(maxsize=1)
+def _rosbags_release() -> str | None:
+    try:
+        return importlib.metadata.version("rosbags")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
 def takes_messages(writer) -> bool:
-    """Whether :func:`write_messages` can write for ``writer``, an open rosbags Writer: its storage
-    is rosbags' mcap writer with the attributes of the pinned release, without compression."""
+    """Whether :func:`write_messages` can write for ``writer``, an open rosbags Writer: rosbags is
+    the release these functions follow, its storage is rosbags' mcap writer with the attributes
+    they use, without compression."""
+    if _rosbags_release() != ROSBAGS_RELEASE:
+        return False
     storage = getattr(writer, "storage", None)
     mode = getattr(writer, "compression_mode", None)
     chunk = getattr(storage, "chunk", None)
@@ -67,16 +84,17 @@ def write_messages(writer, items) -> None:
         elif ts > hi:
             hi = ts
         if pos > _CHUNK_LIMIT:
-            _close(writer, chunk, parts, lo, hi)
+            _append(writer, chunk, parts, lo, hi)
+            _close_chunk(storage)
             chunk, parts, lo = storage.chunk, [], None
             index, put = chunk.msgs, parts.append
             pos = chunk.bio.tell()
     if parts:
-        _close(writer, chunk, parts, lo, hi, close=False)
+        _append(writer, chunk, parts, lo, hi)
 
 
-def _close(writer, chunk, parts, lo: int, hi: int, close: bool = True) -> None:
-    """The records ``parts`` (log times ``lo`` to ``hi``) into the open ``chunk``; then the chunk closed."""
+def _append(writer, chunk, parts, lo: int, hi: int) -> None:
+    """The records ``parts`` (log times ``lo`` to ``hi``) into the open ``chunk``, and the times kept."""
     storage = writer.storage
     chunk.bio.write(b"".join(parts))
     chunk.message_start_time = min(chunk.message_start_time, lo)
@@ -85,8 +103,6 @@ def _close(writer, chunk, parts, lo: int, hi: int, close: bool = True) -> None:
     storage.message_end_time = max(storage.message_end_time, hi)
     writer.min_timestamp = min(writer.min_timestamp, lo)
     writer.max_timestamp = max(writer.max_timestamp, hi)
-    if close:
-        _close_chunk(storage)
 
 
 def _close_chunk(storage) -> None:

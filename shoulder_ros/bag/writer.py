@@ -15,6 +15,7 @@ import errno
 import os
 import shutil
 import tempfile
+from collections import Counter
 from pathlib import Path
 
 from ..model.validation import quote
@@ -267,8 +268,6 @@ class BagWriter:
         """Write ``items``, (key, log time [ns], raw CDR bytes), in order: the bag :meth:`write`
         gives called on each, in one pass (an mcap bag's records are joined and written once
         per chunk, :func:`~shoulder_ros.bag.mcap_records.write_messages`)."""
-        from collections import Counter
-
         conns = self._connections
         items = items if isinstance(items, (list, tuple)) else list(items)
         self._put([(conns[key], int(log_ns), raw) for key, log_ns, raw in items])
