@@ -98,7 +98,10 @@ def test_input_publisher_killed_and_restarted(executor, ros_context, spin_until)
         stale_at = st.processed
         second = _publisher()
         assert spin_until(executor, lambda: st.processed >= stale_at + 60, 60.0)
+        # back from STALE to WARN (samples were lost), read while the new driver still publishes:
+        # once it is stopped too the node goes STALE again after stale_timeout_s
         assert spin_until(executor, lambda: (col.diagnostics_of(FQN) or {}).get('_level') != 3, 10.0)
+        recovered = col.diagnostics_of(FQN)
     finally:
         _kill(first)
         if second is not None:
@@ -112,9 +115,9 @@ def test_input_publisher_killed_and_restarted(executor, ros_context, spin_until)
     outage_samples = int(round(steps[gap] / PERIOD_NS)) - 1
     assert steps[gap] > 0.3e9  # at least the STALE timeout
     assert st.lost == outage_samples and st.restarts == 1 and st.rejected_total == 0
+    assert recovered['_level'] == 1, recovered  # WARN: samples were lost
     diag = col.fresh_diagnostics(executor, spin_until, FQN)
     assert int(diag['lost_from_stamp_gaps']) == outage_samples and diag['estimator_restarts'] == '1'
-    assert diag['_level'] == 1  # WARN: samples were lost
     print(f'\npublisher outage: {steps[gap] * 1e-9:.2f} s, {outage_samples} samples counted lost, '
           f'{len(est)} processed')
     # the samples after the outage equal a stream that starts there
