@@ -103,6 +103,8 @@ SLOW_TESTS = {
     'test_model_differentiation': {'test_zero_phase_rates_have_no_delay_on_a_sinusoid',
                                    'test_batch_zero_phase_option_and_causal_default_agree_on_slow_motion'},
     'test_instability_flag': {'test_ordinary_motions_are_flagged_on_at_most_5_percent'},
+    'test_robust_faults': {'test_a_killed_local_worker_has_its_bag_rerun_and_the_other_bags_complete',
+                           'test_a_bag_whose_worker_dies_every_time_is_reported_failed_and_the_others_complete'},
 }
 
 

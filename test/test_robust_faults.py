@@ -7,6 +7,7 @@ outputs and read-only system folders; this adds the faults only real processes s
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
@@ -279,3 +280,92 @@ def test_bag_process_denied_its_output_folder_fails_cleanly(tmp_path):
         assert list(locked.iterdir()) == []
     finally:
         locked.chmod(0o755)
+
+
+# -- a worker process of the local engine killed ------------------------------------------------
+def _table_rows(path) -> list[dict]:
+    """A per-sample table without its wall-clock column (compute time differs between runs)."""
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        return [{k: v for k, v in row.items() if k != "compute_time_us"} for row in csv.DictReader(fh)]
+
+
+def _run_local_archive_killing(tmp_path, names, doomed):
+    """``bag process`` of bags ``names`` on the local engine (2 workers), SIGKILLing every worker
+    seen writing a bag of ``doomed`` (the first one only when ``doomed`` is a string). Returns
+    (results, killed pids, jobs)."""
+    import threading
+
+    from shoulder_ros.bag.archive import run_archive
+    from shoulder_ros.bag.motion import write_motion_bag
+    from shoulder_ros.bag.process import ProcessOptions, plan_jobs
+    from shoulder_ros.motions import builtin_motion
+
+    bags = tmp_path / "sessions"
+    bags.mkdir()
+    for name in names:
+        t, q = builtin_motion("abduction_external_rotation", duration=25.0, rate_hz=100.0)
+        write_motion_bag(bags / name, t, q)
+    out = tmp_path / "out"
+    jobs, _ = plan_jobs([bags], out, tmp_path / "tables")
+    results, errors, killed = [], [], []
+
+    def run():
+        try:
+            results.extend(run_archive(jobs, ProcessOptions(), engine="local", workers=2, summary=out / "summary.csv"))
+        except BaseException as err:  # noqa: BLE001 - shown by the assertion below
+            errors.append(err)
+
+    th = threading.Thread(target=run)
+    th.start()
+    every = not isinstance(doomed, str)
+    targets = set(doomed) if every else {doomed}
+    deadline = time.monotonic() + 240
+    while th.is_alive() and time.monotonic() < deadline and (every or not killed):
+        for tmp in out.glob(TEMP_PREFIX + "*") if out.exists() else ():
+            pid = int(tmp.name[len(TEMP_PREFIX):].split("-", 1)[0])
+            if pid not in killed and pid != os.getpid() and any(any(tmp.glob(f"{n}/*.mcap")) for n in targets):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+        time.sleep(0.005)
+    th.join(timeout=240)
+    assert not th.is_alive() and not errors, errors
+    return results, killed, jobs
+
+
+def _assert_equal_to_serial_and_nothing_partial(tmp_path, results, names_ok):
+    from shoulder_ros.bag.process import process_bag
+
+    out, tables = tmp_path / "out", tmp_path / "tables"
+    by_name = {Path(r.input).name: r for r in results}
+    for name in names_ok:
+        assert by_name[name].status == "ok", by_name[name].error
+        process_bag(tmp_path / "sessions" / name, tmp_path / f"serial_{name}", csv=tmp_path / f"serial_{name}.csv")
+        assert _table_rows(tables / f"{name}.csv") == _table_rows(tmp_path / f"serial_{name}.csv")
+    # the dead workers' temporary folders were removed; only finished outputs and the summary
+    assert sorted(p.name for p in out.iterdir()) == sorted(list(names_ok) + ["summary.csv"])
+    assert [p.name for p in tables.iterdir() if p.name.startswith(TEMP_PREFIX) or p.name.endswith(".part")] == []
+
+
+def test_a_killed_local_worker_has_its_bag_rerun_and_the_other_bags_complete(tmp_path):
+    """SIGKILL of a worker of the local pool (``--jobs``) while it writes a bag: the pool breaks,
+    the bags it had not finished run again in a new one, and every bag completes."""
+    names = ("long_a", "long_b", "long_c")
+    results, killed, _ = _run_local_archive_killing(tmp_path, names, "long_a")
+    assert len(killed) == 1, "no worker was seen writing: make the bags longer"
+    assert all(r.worker.rsplit(":", 1)[1] != str(killed[0]) for r in results)
+    _assert_equal_to_serial_and_nothing_partial(tmp_path, results, names)
+
+
+def test_a_bag_whose_worker_dies_every_time_is_reported_failed_and_the_others_complete(tmp_path):
+    """A bag that kills its worker whenever it runs (killed, say, for memory): run again alone
+    after the first death, reported failed after the second; the other bags complete."""
+    names = ("doomed", "long_a", "long_b")
+    results, killed, _ = _run_local_archive_killing(tmp_path, names, ["doomed"])
+    by_name = {Path(r.input).name: r for r in results}
+    assert by_name["doomed"].status == "failed"
+    assert "its worker process died while processing it, twice (the second time alone)" in by_name["doomed"].error
+    assert len(killed) == 2, killed  # once among the others, once alone
+    _assert_equal_to_serial_and_nothing_partial(tmp_path, results, ("long_a", "long_b"))

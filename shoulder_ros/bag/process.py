@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import os
 import re
 import time
@@ -774,6 +775,9 @@ def _init_worker(stop_event, progress_queue):
 def _run_job(index: int, job: Job, options: ProcessOptions):
     from .archive import run_bag  # the per-bag work of every engine
 
+    if _worker_progress is not None:  # which bag this worker runs (a death is then blamed on it)
+        _worker_progress.put((index, None, os.getpid()))
+
     def progress(done, total):
         if _worker_progress is not None:
             _worker_progress.put((index, done, total))
@@ -792,10 +796,12 @@ def process_jobs(jobs: list[Job], options: ProcessOptions, *, workers: int | Non
     ``status`` failed and its reason). ``progress(done, total)`` aggregates the messages read by
     every worker; ``on_done(result)`` is called as each bag finishes. On Ctrl-C the workers are
     told to stop, each removes its temporary output, and KeyboardInterrupt is raised again.
+
+    A worker process that dies (killed, out of memory) breaks its pool: the bags it had not
+    finished go to a new pool. Those that were running then are run again alone, one worker
+    each, so that a second death is theirs: such a bag is reported failed, the others complete.
     """
-    import concurrent.futures as cf
     import multiprocessing as mp
-    import queue as queue_mod
 
     options = options.validated()
     n = len(jobs)
@@ -805,6 +811,48 @@ def process_jobs(jobs: list[Job], options: ProcessOptions, *, workers: int | Non
     pq = ctx.Queue()
     state = {i: (0, 0) for i in range(n)}
     results: list = [None] * n
+    for job in jobs:
+        job.output.parent.mkdir(parents=True, exist_ok=True)
+        if job.csv is not None:
+            job.csv.parent.mkdir(parents=True, exist_ok=True)
+
+    def finished(i, result):
+        results[i] = result
+        if on_done is not None:
+            on_done(result)
+
+    run = functools.partial(_pool_round, jobs, options, ctx, stop_event, pq, state, progress, should_stop, finished)
+    try:
+        suspects = run(list(range(n)), workers)
+        while True:  # a death with other bags running says little: each suspect alone
+            todo = [i for i in range(n) if results[i] is None and i not in suspects]
+            if todo:
+                suspects |= run(todo, workers)
+                continue
+            if not suspects:
+                break
+            i = min(suspects)
+            suspects.discard(i)
+            if run([i], 1):
+                from .archive import BagResult
+
+                finished(i, BagResult.failed(jobs[i], "its worker process died while processing it, twice (the "
+                                                      "second time alone): killed, or out of memory"))
+    finally:
+        pq.close()
+    return results
+
+
+def _pool_round(jobs, options, ctx, stop_event, pq, state, progress, should_stop, finished, indices, width):
+    """Run the jobs ``indices`` in a pool of ``width`` worker processes; ``finished(i, result)`` as
+    each ends. Returns the set of those whose worker died while running them (empty when the pool
+    held: none died); the others the pool did not finish are left for the caller."""
+    import concurrent.futures as cf
+    import queue as queue_mod
+    from concurrent.futures.process import BrokenProcessPool
+
+    started: set = set()  # bags a worker said it took
+    queued: set = set()  # bags handed to the workers (taken, or next in line)
 
     def drain():
         changed = False
@@ -813,37 +861,42 @@ def process_jobs(jobs: list[Job], options: ProcessOptions, *, workers: int | Non
                 i, d, t = pq.get_nowait()
             except queue_mod.Empty:
                 break
+            if d is None:  # a worker took the bag
+                started.add(i)
+                continue
             state[i] = (d, t)
             changed = True
         if changed and progress is not None:
             progress(sum(d for d, _ in state.values()), sum(t for _, t in state.values()))
 
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+    pool = cf.ProcessPoolExecutor(max_workers=width, mp_context=ctx, initializer=_init_worker,
                                   initargs=(stop_event, pq))
     futures = {}
+    broken = set()
     try:
-        for i, job in enumerate(jobs):
-            job.output.parent.mkdir(parents=True, exist_ok=True)
-            if job.csv is not None:
-                job.csv.parent.mkdir(parents=True, exist_ok=True)
-            futures[pool.submit(_run_job, i, job, options)] = i
+        for i in indices:
+            futures[pool.submit(_run_job, i, jobs[i], options)] = i
         pending = set(futures)
         while pending:
             if should_stop is not None and should_stop():
                 raise KeyboardInterrupt
-            finished, pending = cf.wait(pending, timeout=0.2, return_when=cf.FIRST_COMPLETED)
+            running = {futures[f] for f in pending if f.running()}
+            done, pending = cf.wait(pending, timeout=0.2, return_when=cf.FIRST_COMPLETED)
             drain()
-            for fut in finished:
+            for fut in done:
                 i = futures[fut]
                 try:
                     result = fut.result()
-                except Exception as err:  # noqa: BLE001 - the worker process died (run_bag itself does not raise)
+                except BrokenProcessPool:
+                    broken.add(i)
+                    if i in running:  # handed to the workers before the death
+                        queued.add(i)
+                    continue
+                except Exception as err:  # noqa: BLE001 - run_bag itself does not raise
                     from .archive import BagResult
 
-                    result = BagResult.failed(jobs[i], f"its worker process died ({type(err).__name__}: {err})")
-                results[i] = result
-                if on_done is not None:
-                    on_done(result)
+                    result = BagResult.failed(jobs[i], f"its worker process failed ({type(err).__name__}: {err})")
+                finished(i, result)
         drain()
     except BaseException:
         stop_event.set()
@@ -851,5 +904,8 @@ def process_jobs(jobs: list[Job], options: ProcessOptions, *, workers: int | Non
         raise
     finally:
         pool.shutdown(wait=True)
-        pq.close()
-    return results
+    if not broken:
+        return set()
+    # the bags a worker had taken; if none said so (a death at once), those handed to the workers,
+    # else every bag left of the round
+    return (broken & started) or (broken & queued) or broken
