@@ -28,15 +28,17 @@ from shoulder_ros.motions import varied_motion
 
 
 def bench_bag(n: int = 100000, rate_hz: float = 1000.0, *, workdir=None, csv: bool = False,
-              paths=("per_sample", "batch"), chunk: int = 1024, stages: int = 20000, batch_reference: int = 100000,
+              paths=("per_sample", "batch", "pipeline"), chunk: int = 1024, stages: int = 20000, batch_reference: int = 100000,
               parameters=None) -> dict:
     """Throughput of ``bag process`` on a bag of ``n`` JointState samples of a varied motion.
 
     The bag (mcap) is written first (``write_s``, not part of the figure); each run reads it,
     solves every sample, writes every per-sample topic, the markers (30 Hz) and the diagnostics
     to a new bag (and the per-sample table with ``csv``), end to end. ``paths``: the per-sample
-    path (``batch=False``, the stream as the node runs it) and the chunked batch path
-    (``batch=True``, ``chunk`` samples per chunk), each timed on the same bag in this run.
+    path (``batch=False``, the stream as the node runs it), the chunked batch path in this
+    process (``batch=True``, ``chunk`` samples per chunk, ``pipeline=False``) and the same with
+    the chunks solved in a second process (``pipeline=True``: its CPU time is counted too), each
+    timed on the same bag in this run.
     ``batch_reference``: ``solve_batch`` on the first that many samples (the rate the chunked
     path is compared with; 0: not run). ``stages``: the cost of each stage of the chunked path,
     per sample, measured apart on the first that many samples (reading and decoding, the
@@ -59,17 +61,18 @@ def bench_bag(n: int = 100000, rate_hz: float = 1000.0, *, workdir=None, csv: bo
         t, q = t[:m] - t[0], q[:m].copy()  # the motion itself is not kept while the bag is processed
         gc.collect()
         for name in paths:
-            if name not in ("per_sample", "batch"):
-                raise ValueError(f"paths must name per_sample or batch, got {name!r}")
-            opts = ProcessOptions(parameters=params, overwrite=True, batch=name == "batch", chunk_samples=chunk)
+            if name not in PATHS:
+                raise ValueError(f"paths must name {', '.join(PATHS)}, got {name!r}")
+            opts = ProcessOptions(parameters=params, overwrite=True, batch=name != "per_sample", chunk_samples=chunk,
+                                  pipeline=name == "pipeline")
             out_bag = work / f"output_{name}"
-            t0, c0 = time.perf_counter(), time.process_time()
+            t0, c0 = time.perf_counter(), _cpu_s()
             with _ResidentPeak() as rss:
                 summary = process_bag(work / "input.mcap", out_bag, opts,
                                       csv=(work / f"output_{name}.csv") if csv else None)
             el = time.perf_counter() - t0
             out["runs"][name] = {"seconds": el, "samples_per_s": summary.processed / el,
-                                 "cpu_s": time.process_time() - c0,
+                                 "cpu_s": _cpu_s() - c0,
                                  "processed": summary.processed, "rejected": summary.rejected,
                                  "messages_written": sum(summary.written.values()),
                                  "output_mb": sum(f.stat().st_size for f in out_bag.rglob("*") if f.is_file()) / 2**20,
@@ -91,6 +94,10 @@ def bench_bag(n: int = 100000, rate_hz: float = 1000.0, *, workdir=None, csv: bo
             out["speedup"] = runs["batch"]["samples_per_s"] / runs["per_sample"]["samples_per_s"]
         if "batch" in runs and "solve_batch" in out:
             out["of_solve_batch"] = runs["batch"]["samples_per_s"] / out["solve_batch"]["samples_per_s"]
+        if "pipeline" in runs and "per_sample" in runs:
+            out["pipeline_speedup"] = runs["pipeline"]["samples_per_s"] / runs["per_sample"]["samples_per_s"]
+        if "pipeline" in runs and "solve_batch" in out:
+            out["pipeline_of_solve_batch"] = runs["pipeline"]["samples_per_s"] / out["solve_batch"]["samples_per_s"]
         first = runs.get("batch") or runs.get("per_sample")  # the figures of earlier reports
         if first:
             out.update(seconds=first["seconds"], samples_per_s=first["samples_per_s"], processed=first["processed"],
@@ -222,6 +229,17 @@ def _bag_stages(bag, n: int, params: dict, chunk: int) -> dict:
     return us
 
 
+PATHS = ("per_sample", "batch", "pipeline")
+
+
+def _cpu_s() -> float:
+    """CPU time of this process and of its children that ended (the solver process of ``pipeline``)."""
+    import resource  # noqa: PLC0415
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 class _ResidentPeak:
     """The largest resident memory of this process [MB] while the block runs, sampled every 0.2 s
     from /proc/self/statm (the process's own high-water mark also holds what came before)."""
@@ -273,7 +291,10 @@ def report_lines(results: dict) -> list[str]:
             out.append(f"[bag] solve_batch of {g['solve_batch']['samples']} of the same samples: "
                        f"{g['solve_batch']['samples_per_s']:.0f} samples/s"
                        + (f"; chunked bag process at {g['of_solve_batch']:.2f}x of it" if "of_solve_batch" in g else "")
-                       + (f", {g['speedup']:.2f}x the per-sample path" if "speedup" in g else ""))
+                       + (f", {g['speedup']:.2f}x the per-sample path" if "speedup" in g else "")
+                       + (f"; with the solver process at {g['pipeline_of_solve_batch']:.2f}x of it"
+                          if "pipeline_of_solve_batch" in g else "")
+                       + (f", {g['pipeline_speedup']:.2f}x the per-sample path" if "pipeline_speedup" in g else ""))
         if "stages_us" in g:
             st = g["stages_us"]
             out.append("[bag] chunked stages per sample (first " + str(st["samples"]) + "): " + ", ".join(
@@ -286,8 +307,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--samples", type=int, default=SIZES["full"]["bag"])
     p.add_argument("--csv", action="store_true", help="also write the per-sample table")
-    p.add_argument("--paths", nargs="+", choices=("per_sample", "batch"), default=["per_sample", "batch"],
-                   help="the paths timed (default both)")
+    p.add_argument("--paths", nargs="+", choices=PATHS, default=list(PATHS),
+                   help="the paths timed (default all three)")
     p.add_argument("--chunk", type=int, default=1024, help="samples per chunk of the batch path (default 1024)")
     p.add_argument("--preset", default=None, help="the model preset (default: the node's default)")
     p.add_argument("--batch-reference", type=int, default=100000, metavar="N",

@@ -34,6 +34,7 @@ the stream's outputs to bag messages.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import dataclasses
 import functools
@@ -47,6 +48,7 @@ import numpy as np
 
 from ..model.validation import quote
 from .errors import BagError, OutputError
+from .pipeline import PipelineLost, SolverProcess, usable_cpus
 from .reader import connections_of, find_bags, is_bag, open_bag, read_messages
 from .writer import STORAGES, VERSIONS, AtomicOutput, BagWriter, describe_os_error, reliable_qos
 
@@ -58,6 +60,9 @@ HAND_LOAD_TYPE = "std_msgs/msg/Float64"
 WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
 #: prefix of input topics that carry the name of an output topic
 RECORDED_PREFIX = "/recorded"
+#: JointState messages from which ``pipeline`` None (auto) solves in a second process (its start,
+#: a new interpreter that builds the model, takes about 1-2 s)
+PIPELINE_MIN_SAMPLES = 20_000
 #: rejection reasons added by the bag reader to those of the stream
 BAG_REJECT_REASONS = ("undecodable", "output_error")
 
@@ -113,6 +118,11 @@ class ProcessOptions:
     #: by one through the stream, bit for bit the node's.
     batch: bool = True
     chunk_samples: int = 1024  # samples per chunk of the batch path
+    #: solve the chunks in a second process while this one reads and writes
+    #: (:mod:`~shoulder_ros.bag.pipeline`; outputs identical): True, False, or None (``auto``: when
+    #: two CPUs are free to this process, the bag holds at least :data:`PIPELINE_MIN_SAMPLES`
+    #: JointState messages and the model is built from the parameters, not given)
+    pipeline: bool | None = None
 
     def validated(self) -> "ProcessOptions":
         from ..model.validation import ConfigError
@@ -139,6 +149,8 @@ class ProcessOptions:
             raise ValueError(f"storage (--storage) must be one of {', '.join(STORAGES)}, got {quote(self.storage)}")
         if not isinstance(self.batch, bool):
             raise ValueError(f"batch must be true or false, got {quote(self.batch)}")
+        if self.pipeline not in (None, True, False):
+            raise ValueError(f"pipeline (--pipeline) must be true, false or None (auto), got {quote(self.pipeline)}")
         if isinstance(self.chunk_samples, bool) or not isinstance(self.chunk_samples, int) or not (
                 1 <= self.chunk_samples <= 100_000):
             raise ValueError(f"chunk_samples (--chunk) must be a whole number of samples in [1, 100000], "
@@ -223,6 +235,9 @@ class ProcessSummary:
     recovered: str | None = None  # what was read of an unfinished or damaged input file
     chunks: int = 0  # chunks of the batch path solved
     chunks_replayed: int = 0  # of them, replayed sample by sample through the stream
+    #: how the chunks were solved: None (in this process), "solver process", or "redone in one
+    #: process: <reason>" when the solver process could not go on
+    solver_process: str | None = None
 
     @property
     def processed(self) -> int:
@@ -263,9 +278,20 @@ class ProcessSummary:
         if self.chunks_replayed:
             out.append(f"  {self.chunks_replayed} of {self.chunks} chunks replayed sample by sample (a sample the "
                        f"stream rejected after its solve, or a batch solve that failed)")
+        if self.solver_process and self.solver_process != "solver process":
+            out.append(f"  chunks {self.solver_process}")
         rate = self.processed / self.elapsed_s if self.elapsed_s > 0 else 0.0
         out.append(f"  took {self.elapsed_s:.2f} s ({rate:.0f} samples/s)")
         return out
+
+
+class _CountersOf:
+    """A stream as :func:`~shoulder_ros.runtime.diagnostics_status` reads it, with other counters."""
+
+    def __init__(self, stream, stats):
+        self.stats = stats
+        self.state = stream.state
+        self.default_hand_load_kg = stream.default_hand_load_kg
 
 
 def _stamp_ns(stamp) -> int:
@@ -379,18 +405,28 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
     parameters (:func:`shoulder_ros.bag.archive.worker_model`, reused from bag to bag by a
     worker; each bag's stream has its own solver state); None builds one.
     """
+    opts = (options or ProcessOptions()).validated()
+    started = time.perf_counter()
+    try:
+        return _process_bag(inp, out, opts, csv, progress, should_stop, model, opts.pipeline, started)
+    except PipelineLost as err:  # redone whole in this process (the first try left nothing)
+        summary = _process_bag(inp, out, opts, csv, progress, should_stop, model, False, started)
+        summary.solver_process = f"redone in one process: {err}"
+        return summary
+
+
+def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, model, pipeline, started):
+    """:func:`process_bag` with ``pipeline`` True, False or None (auto), from ``started`` (perf_counter)."""
     from ..model.stream import AUX_REJECT_REASONS, REJECT_REASONS, Rejection
-    from ..model.chunked import ChunkedStream
+    from ..model.chunked import ChunkedStream, counters_at
     from .columns import ChunkEncoder
     from .jointstate import decode_joint_state
     from ..runtime import MarkerSchedule, diagnostics_status, model_from_parameters, stream_from_parameters
     from .. import outputs
     from ..codec import MessageBuildError, TemplateWriter, deserialize, serialize, typestore
 
-    opts = (options or ProcessOptions()).validated()
     inp, out = Path(inp), Path(out)
     csv = None if csv is None else Path(csv)
-    started = time.perf_counter()
     if out.resolve() == inp.resolve() or inp.resolve() in out.resolve().parents:
         raise OutputError(f"output {out} must not be the input bag {inp} or inside it")
     if csv is not None and (csv.resolve() == out.resolve() or inp.resolve() in csv.resolve().parents):
@@ -407,6 +443,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
         hand_conns = connections_of(reader, opts.hand_load_topic, HAND_LOAD_TYPE, required=False, path=inp)
         wrench_conns = connections_of(reader, opts.wrench_topic, WRENCH_TYPE, required=False, path=inp)
         # the model and stream the node builds from the same parameter values
+        model_given = model is not None
         model = model_from_parameters(opts.parameters) if model is None else model
         stream = stream_from_parameters(opts.parameters, model)
         frame_id = opts.parameter("frame_id")
@@ -442,8 +479,13 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
             out_topics[markers_topic] = outputs.MARKERS_TYPE
         out_topics[diag_topic] = outputs.DIAGNOSTICS_TYPE
         abs_topic = {rel: t for rel, t, _ in sample_topics}
+        if pipeline is None:
+            pipeline = (not model_given and usable_cpus() >= 2
+                        and sum(c.msgcount for c in joint_conns) >= PIPELINE_MIN_SAMPLES)
+        solver = SolverProcess(opts.parameters) if opts.batch and pipeline else None
+        summary.solver_process = None if solver is None else "solver process"
 
-        with bag_out, (csv_out if csv_out is not None else contextlib.nullcontext()):
+        with (solver if solver is not None else contextlib.nullcontext()), bag_out, (csv_out if csv_out is not None else contextlib.nullcontext()):
             writer = BagWriter(
                 bag_out.path, storage=opts.storage, version=opts.version, store=store, shown_as=bag_out.final).open()
             try:
@@ -473,9 +515,12 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                 output_errors = 0
                 summary_markers = [0]
 
-                def diagnostics(now_ns):  # as the node reports, plus where the samples came from
-                    d = diagnostics_status(stream, now_ns, name=opts.diagnostics_name, now_ns=now_ns,
-                                           last_input_ns=last_joint_log, stale_timeout_ns=stale_ns,
+                def diagnostics(now_ns, counters=None, last_log=None):  # as the node reports, plus the source
+                    """``counters``, ``last_log``: those of an earlier moment (the stream's now: None)."""
+                    src = stream if counters is None else _CountersOf(stream, counters)
+                    d = diagnostics_status(src, now_ns, name=opts.diagnostics_name, now_ns=now_ns,
+                                           last_input_ns=last_joint_log if counters is None else last_log,
+                                           stale_timeout_ns=stale_ns,
                                            published=joint.accepted, markers_published=summary_markers[0],
                                            source=f"bag process {inp.name}", output_topics=list(abs_topic))
                     writer.write(diag_topic, now_ns, serialize(outputs.DIAGNOSTICS_TYPE, d, store))
@@ -531,9 +576,9 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                             marker_writer = lambda d: serialize(outputs.MARKERS_TYPE, d, store)  # noqa: E731
                     return marker_writer(fields)
 
-                def flush():
+                def write_chunk(chunk, pending):
+                    """A solved chunk's messages (and the other events ``pending`` of its time) into the bag."""
                     nonlocal encoder
-                    chunk = chunker.solve()
                     summary.chunks += chunk is None or len(chunk) > 0
                     if chunk is None:  # replayed through the stream sample by sample
                         summary.chunks_replayed += 1
@@ -596,6 +641,45 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                             sink.add(chunk.output(k), ln)
                     pending.clear()
 
+                inflight = collections.deque()  # [ticket, events, submitted, deferred diagnostics]
+
+                def flush():
+                    if solver is None:
+                        write_chunk(chunker.solve(), pending)
+                        pending.clear()
+                        return
+                    # the solver process solved the chunk before while this one was staged: its
+                    # result first (so neither process waits to send), then this chunk in, then
+                    # the one before out, while the solver process solves this one
+                    inputs, ticket = chunker.take()
+                    entry = [ticket, pending[:], inputs is not None, []]
+                    pending.clear()
+                    before = inflight.popleft() if inflight else None
+                    res = solver.receive(should_stop) if before is not None and before[2] else None
+                    if entry[2]:
+                        solver.submit(inputs)
+                    inflight.append(entry)
+                    if before is not None:
+                        write_solved(before, res)
+
+                def write_solved(entry, res):
+                    ticket, events, submitted, deferred = entry
+                    write_chunk(chunker.finish(ticket, *res) if submitted else chunker.finish(ticket, None), events)
+                    for tick_ns, counters, last_log in deferred:
+                        diagnostics(tick_ns, counters_at(counters, stream.stats), last_log)
+
+                def tick(now_ns):
+                    """The diagnostics at bag time ``now_ns``, once every sample before it is solved."""
+                    if inflight:  # the counts of this moment, with the solve counts of the chunks staged by now
+                        inflight[-1][3].append((now_ns, chunker.stats_now(), last_joint_log))
+                    else:
+                        diagnostics(now_ns)
+
+                def drain():
+                    while inflight:
+                        entry = inflight.popleft()
+                        write_solved(entry, solver.receive(should_stop) if entry[2] else None)
+
                 if progress is not None:
                     progress(0, total)
                 for conn, log_ns, raw in read_messages(reader, path=inp):
@@ -608,7 +692,7 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                     if log_ns >= next_diag and pending:
                         flush()  # the diagnostics report the counts of every message before the tick
                     while log_ns >= next_diag:  # ticks of bag time passed before this message
-                        diagnostics(next_diag)
+                        tick(next_diag)
                         last_diag_log = next_diag
                         next_diag += diag_period
                     if conn.id in copy_topic:
@@ -670,6 +754,8 @@ def process_bag(inp, out, options: ProcessOptions | None = None, *, csv=None, pr
                             last_progress = now
                 if chunker is not None:
                     flush()
+                if solver is not None:
+                    drain()
                 summary.messages_read = done
                 if done and last_diag_log != end_ns:
                     diagnostics(max(end_ns, last_diag_log or 0))  # the final counts

@@ -64,6 +64,9 @@ def add_parser(subparsers) -> None:
                      help="solve the samples one by one, as the node does: its outputs bit for bit, slower")
     pp.add_argument("--chunk", type=int, default=None, metavar="N",
                     help="samples per chunk of the batch path (default 1024; memory grows with it, not with the bag)")
+    pp.add_argument("--pipeline", choices=("auto", "on", "off"), default="auto",
+                    help="solve the chunks in a second process while this one reads and writes (same outputs, "
+                         "two cores): auto (default) for one bag of at least 20000 samples when two CPUs are free")
     node = pp.add_argument_group(
         "estimator settings", "The live node's parameters, so that the results equal the node's: a parameters "
         "file first, then the options below, then --set. Unset ones take the node's defaults.")
@@ -312,9 +315,12 @@ def run_process(args) -> int:
                               wrench_topic=args.wrench_topic, parameters=_node_parameters(args),
                               namespace=args.namespace, storage=args.storage, version=args.bag_version,
                               overwrite=args.overwrite, skip_corrupt=args.skip_corrupt, batch=args.batch,
+                              pipeline={"auto": None, "on": True, "off": False}[args.pipeline],
                               **({} if args.chunk is None else {"chunk_samples": args.chunk})).validated()
         if args.chunk is not None and not args.batch:
             raise ValueError("--chunk sets the chunks of the batch path; --per-sample has none")
+        if args.pipeline == "on" and not args.batch:
+            raise ValueError("--pipeline solves the chunks of the batch path; --per-sample has none")
         if args.jobs is not None and args.jobs < 1:
             raise ValueError(f"--jobs must be a positive integer, got {args.jobs}")
         if args.scheduler is not None and args.engine == "local":

@@ -37,6 +37,7 @@ Memory is bounded by the chunk: nothing of a solved chunk is kept.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 
@@ -50,10 +51,44 @@ from .stability import StabilityState, monitored
 from .stream import Rejection, StabilityStream, StreamOutput
 from .validation import quote
 
-__all__ = ["ChunkedStream", "SolvedChunk", "DEFAULT_CHUNK"]
+__all__ = ["ChunkedStream", "SolvedChunk", "DEFAULT_CHUNK", "SOLVE_COUNTERS", "solve_inputs", "counters_at"]
 
 #: samples solved together by default (a few MB of intermediate arrays)
 DEFAULT_CHUNK = 1024
+
+#: the counters of :class:`~.stream.StreamStats` that a chunk's solve updates (:meth:`ChunkedStream.finish`);
+#: every other one is updated as the samples are staged
+SOLVE_COUNTERS = ("processed", "compute_times", "bounded", "best_effort", "failed", "saturated", "unstable_samples",
+                  "region_infeasible", "last_demand")
+
+
+def solve_inputs(model, inputs: dict, solver_state) -> Result:
+    """The model's results (a batch, before the hysteresis) of the staged samples ``inputs``
+    (:meth:`ChunkedStream.take`), solved with ``solver_state`` in sample order, so that every
+    decision of its warm-started solver is the one the stream's own solver makes."""
+    R, w, a = inputs["R"], inputs["w"], inputs["a"]
+    Rt = np.swapaxes(R, -1, -2)
+    w_h = np.einsum("nij,nj->ni", Rt, w)
+    a_h = np.einsum("nij,nj->ni", Rt, a)
+    Rs, Rc = girdle_of(model.rhythm, model.anatomy.R_thorax_scapula_rest, R, yxy_from_matrix(R)[..., 1])
+    state = ArmState(R, Rs, w_h, a_h, inputs["q"], Rc)
+    solver_state.in_order = True
+    try:
+        return model.solve_state(state, hand_load_kg=inputs["hand"], external_force=inputs["F"],
+                                 external_moment=inputs["M"], external_point=inputs["P"],
+                                 elbow_flexion=inputs["elbow"], solver_state=solver_state)
+    finally:
+        solver_state.in_order = False
+
+
+def counters_at(staged_stats, stats):
+    """Counters as they stood when ``staged_stats`` was copied (:meth:`ChunkedStream.stats_now`),
+    once the chunks staged by then are finished: the staging counters of that copy with the
+    solve counters (:data:`SOLVE_COUNTERS`) of ``stats``, the stream's counters now."""
+    out = copy.copy(staged_stats)
+    for name in SOLVE_COUNTERS:
+        setattr(out, name, getattr(stats, name))
+    return out
 
 
 @dataclass
@@ -173,22 +208,21 @@ class ChunkedStream:
 
     def _batch(self) -> Result:
         """The model's results of the staged samples (one batch), before the hysteresis."""
-        model = self.model
+        return solve_inputs(self.model, self._inputs(), self.stream.solver_state)
+
+    def _inputs(self) -> dict:
+        """The staged samples as the arrays :func:`solve_inputs` takes (None when none is staged)."""
         S = self._staged
+        if not S:
+            return None
         n = len(S)
-        R = np.array([x.R for x in S], dtype=float)
-        w = np.array([x.w for x in S], dtype=float)
-        a = np.array([x.a for x in S], dtype=float)
-        q = np.array([x.q for x in S], dtype=float)
-        Rt = np.swapaxes(R, -1, -2)
-        w_h = np.einsum("nij,nj->ni", Rt, w)
-        a_h = np.einsum("nij,nj->ni", Rt, a)
-        Rs, Rc = girdle_of(model.rhythm, model.anatomy.R_thorax_scapula_rest, R, yxy_from_matrix(R)[..., 1])
-        state = ArmState(R, Rs, w_h, a_h, q, Rc)
-        hl = np.array([x.hand for x in S], dtype=float)
-        ef = None if S[0].elbow is None else np.array([x.elbow for x in S], dtype=float)
-        F = M = P = None
+        out = {"R": np.array([x.R for x in S], dtype=float), "w": np.array([x.w for x in S], dtype=float),
+               "a": np.array([x.a for x in S], dtype=float), "q": np.array([x.q for x in S], dtype=float),
+               "hand": np.array([x.hand for x in S], dtype=float),
+               "elbow": None if S[0].elbow is None else np.array([x.elbow for x in S], dtype=float),
+               "F": None, "M": None, "P": None}
         if any(x.wrench is not None for x in S):
+            model = self.model
             F = np.zeros((n, 3))
             M = np.zeros((n, 3))
             P = np.empty((n, 3))
@@ -202,18 +236,12 @@ class ChunkedStream:
                     if hand_point is None:
                         from .dynamics import flexed_hand_point
 
-                        hand_point = flexed_hand_point(model.anatomy.arm, ef)
+                        hand_point = flexed_hand_point(model.anatomy.arm, out["elbow"])
                     P[k] = hand_point[k]
                 else:
                     P[k] = model.default_external_point
-        # the stream's solver state, sample by sample in order: its decisions are the stream's
-        solver_state = self.stream.solver_state
-        solver_state.in_order = True
-        try:
-            return model.solve_state(state, hand_load_kg=hl, external_force=F, external_moment=M, external_point=P,
-                                     elbow_flexion=ef, solver_state=solver_state)
-        finally:
-            solver_state.in_order = False
+            out.update(F=F, M=M, P=P)
+        return out
 
     def solve(self):
         """Solve the staged samples: a :class:`SolvedChunk` (indexed by the indices :meth:`stage`
@@ -239,13 +267,45 @@ class ChunkedStream:
         if not good:
             self._replay()
             return None
+        chunk = self._finish(S, res, time.perf_counter() - t0)
+        self._reset_chunk()
+        return chunk
+
+    # -- solved elsewhere (a solver process) ------------------------------------------------------
+    def take(self):
+        """The staged samples handed over to be solved elsewhere: (inputs, ticket).
+
+        ``inputs`` (None when nothing is staged) go to :func:`solve_inputs` with a solver state
+        that has solved every earlier chunk, in order, and nothing else (that of a stream built
+        as this one, fed only those chunks); :meth:`finish` then takes the ticket and the
+        result. The chunk is reset: the next samples can be staged at once. A chunk solved this
+        way cannot be replayed (the caller redoes the whole input instead).
+        """
+        ticket = self._staged
+        inputs = self._inputs()
+        self._reset_chunk()
+        return inputs, ticket
+
+    def finish(self, ticket, res, seconds: float = 0.0) -> SolvedChunk:
+        """The :class:`SolvedChunk` of a chunk :meth:`take` handed over, from its result ``res``
+        (every sample finite: the caller checks) and its solve time [s]; applies the hysteresis
+        and the counters as :meth:`solve` does. Chunks are finished in the order they were taken."""
+        if not ticket:
+            return SolvedChunk.empty()
+        return self._finish(ticket, res, seconds)
+
+    def stats_now(self):
+        """A copy of the stream's counters now (those of the staged samples' checks included)."""
+        return copy.deepcopy(self.stream.stats)
+
+    def _finish(self, S, res, seconds) -> SolvedChunk:
         s = self.stream
         st = s.stats
         judged, margin = monitored(self.model.settings, res)
         judged = np.asarray(judged, dtype=bool).tolist()
         margin = np.asarray(margin, dtype=float).tolist()
         n = len(S)
-        dt = (time.perf_counter() - t0) / n
+        dt = seconds / n
         mon = s.monitor
         state = [mon.update(j, m) for j, m in zip(judged, margin)]
         res.state = np.array(state, dtype=np.int64)
@@ -260,11 +320,9 @@ class ChunkedStream:
         st.unstable_samples += state.count(int(StabilityState.UNSTABLE))
         st.region_infeasible += int(np.sum(~np.asarray(res.stability_feasible, dtype=bool)))
         st.last_demand = float(res.stability_demand[-1])
-        chunk = SolvedChunk(res, np.array([x.stamp_ns for x in S], dtype=np.int64),
-                            [x.from_receive for x in S], [x.settling for x in S], [x.hand for x in S],
-                            [x.wrench is not None for x in S], [x.elbow for x in S])
-        self._reset_chunk()
-        return chunk
+        return SolvedChunk(res, np.array([x.stamp_ns for x in S], dtype=np.int64),
+                           [x.from_receive for x in S], [x.settling for x in S], [x.hand for x in S],
+                           [x.wrench is not None for x in S], [x.elbow for x in S])
 
     def _reset_chunk(self):
         self._staged = []
