@@ -101,14 +101,16 @@ def test_the_solver_process_equals_the_per_sample_run_as_one_process_does(tmp_pa
 
 def test_auto_uses_the_solver_process_only_for_a_long_bag_on_two_cpus(tmp_path, monkeypatch):
     inp = write_bag(tmp_path / "in", session(duration=1.0, rate_hz=100.0))
-    auto = process_bag(inp, tmp_path / "auto", ProcessOptions())
-    assert auto.solver_process is None  # a short bag: starting the process would cost more than it saves
+    auto = ProcessOptions(pipeline=None)  # the command line's default
+    assert process_bag(inp, tmp_path / "auto", auto).solver_process is None  # short: the start costs more
     monkeypatch.setattr("shoulder_ros.bag.process.PIPELINE_MIN_SAMPLES", 10)
     assert PIPELINE_MIN_SAMPLES == 20_000
-    if pipeline_mod.usable_cpus() >= 2:
-        assert process_bag(inp, tmp_path / "long", ProcessOptions()).solver_process == "solver process"
+    assert pipeline_mod.usable_cpus() >= 2, "this test needs two CPUs"
+    assert process_bag(inp, tmp_path / "long", auto).solver_process == "solver process"
+    # Python's default: one process (a script must guard its main module to spawn one)
+    assert process_bag(inp, tmp_path / "default", ProcessOptions()).solver_process is None
     monkeypatch.setattr("shoulder_ros.bag.process.usable_cpus", lambda: 1)
-    assert process_bag(inp, tmp_path / "one_cpu", ProcessOptions()).solver_process is None
+    assert process_bag(inp, tmp_path / "one_cpu", auto).solver_process is None
     # per sample there are no chunks to solve elsewhere
     assert process_bag(inp, tmp_path / "per", ProcessOptions(batch=False, pipeline=True)).solver_process is None
     with pytest.raises(ValueError, match=r"pipeline \(--pipeline\) must be true, false or None"):
@@ -173,3 +175,16 @@ def test_a_stop_request_ends_the_solver_process_and_leaves_nothing(tmp_path, mon
         pytest.fail(f"the solver process {seen[0]} still runs")
     assert not (tmp_path / "out").exists() and not (tmp_path / "out.csv").exists()
     assert temp_leftovers(tmp_path) == []
+
+
+def test_the_command_line_option(tmp_path, capsys):
+    from shoulder_ros.cli import main as cli_main
+
+    inp = write_bag(tmp_path / "in", session(duration=1.0, rate_hz=100.0, extras=False))
+    assert cli_main(["bag", "process", str(inp), "-o", str(tmp_path / "on"), "--pipeline", "on"]) == 0
+    assert "chunks solved in a second process (--pipeline)" in capsys.readouterr().out
+    assert cli_main(["bag", "process", str(inp), "-o", str(tmp_path / "auto")]) == 0
+    assert "second process" not in capsys.readouterr().out  # auto: a short bag stays in one process
+    assert_same_bags(tmp_path / "on", tmp_path / "auto")
+    assert cli_main(["bag", "process", str(inp), "-o", str(tmp_path / "x"), "--pipeline", "on", "--per-sample"]) == 2
+    assert "--pipeline solves the chunks of the batch path; --per-sample has none" in capsys.readouterr().err

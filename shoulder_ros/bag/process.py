@@ -119,10 +119,13 @@ class ProcessOptions:
     batch: bool = True
     chunk_samples: int = 1024  # samples per chunk of the batch path
     #: solve the chunks in a second process while this one reads and writes
-    #: (:mod:`~shoulder_ros.bag.pipeline`; outputs identical): True, False, or None (``auto``: when
-    #: two CPUs are free to this process, the bag holds at least :data:`PIPELINE_MIN_SAMPLES`
-    #: JointState messages and the model is built from the parameters, not given)
-    pipeline: bool | None = None
+    #: (:mod:`~shoulder_ros.bag.pipeline`; outputs identical): True, False (the default in
+    #: Python), or None (``auto``, the command line's default: when two CPUs are free to this
+    #: process, the bag holds at least :data:`PIPELINE_MIN_SAMPLES` JointState messages and the
+    #: model is built from the parameters, not given). The second process is started with
+    #: multiprocessing's ``spawn``: a script that turns it on keeps its work under
+    #: ``if __name__ == "__main__":``, as for any multiprocessing use
+    pipeline: bool | None = False
 
     def validated(self) -> "ProcessOptions":
         from ..model.validation import ConfigError
@@ -278,7 +281,9 @@ class ProcessSummary:
         if self.chunks_replayed:
             out.append(f"  {self.chunks_replayed} of {self.chunks} chunks replayed sample by sample (a sample the "
                        f"stream rejected after its solve, or a batch solve that failed)")
-        if self.solver_process and self.solver_process != "solver process":
+        if self.solver_process == "solver process":
+            out.append("  chunks solved in a second process (--pipeline)")
+        elif self.solver_process:
             out.append(f"  chunks {self.solver_process}")
         rate = self.processed / self.elapsed_s if self.elapsed_s > 0 else 0.0
         out.append(f"  took {self.elapsed_s:.2f} s ({rate:.0f} samples/s)")
@@ -482,8 +487,13 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
         if pipeline is None:
             pipeline = (not model_given and usable_cpus() >= 2
                         and sum(c.msgcount for c in joint_conns) >= PIPELINE_MIN_SAMPLES)
-        solver = SolverProcess(opts.parameters) if opts.batch and pipeline else None
-        summary.solver_process = None if solver is None else "solver process"
+        solver = None
+        if opts.batch and pipeline:
+            try:
+                solver = SolverProcess(opts.parameters)
+                summary.solver_process = "solver process"
+            except (OSError, RuntimeError) as err:  # e.g. no process may be started here
+                summary.solver_process = f"solved in one process: the solver process did not start ({err})"
 
         with (solver if solver is not None else contextlib.nullcontext()), bag_out, (csv_out if csv_out is not None else contextlib.nullcontext()):
             writer = BagWriter(
