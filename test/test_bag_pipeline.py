@@ -7,6 +7,7 @@ has the bag redone in one process, leaving nothing of the first try.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import time
 
@@ -57,6 +58,25 @@ def _tables_equal(a, b):
     assert ra and ra == rb
 
 
+def _ready_after(flushes: int):
+    """A SolverProcess that says it is not ready for the first ``flushes`` asks (so this process
+    solves those chunks, as while the process starts), then waits until it is."""
+
+    class Delayed(pipeline_mod.SolverProcess):
+        asked = 0
+
+        @property
+        def ready(self):
+            Delayed.asked += 1
+            if Delayed.asked <= flushes:
+                return False
+            while not pipeline_mod.SolverProcess.ready.fget(self):
+                time.sleep(0.01)
+            return True
+
+    return Delayed
+
+
 def _run(tmp_path, records, chunk, parameters=None):
     inp = write_bag(tmp_path / "in", records)
     params = dict(parameters or {})
@@ -67,16 +87,21 @@ def _run(tmp_path, records, chunk, parameters=None):
     return one, two
 
 
-@pytest.mark.parametrize("chunk", [7, 256])
-def test_the_solver_process_gives_the_bytes_of_one_process_with_faults_loads_and_ticks(tmp_path, chunk):
+@pytest.mark.parametrize("chunk, here", [(7, 0), (256, 0), (7, 5)])
+def test_the_solver_process_gives_the_bytes_of_one_process_with_faults_loads_and_ticks(tmp_path, monkeypatch, chunk,
+                                                                                        here):
+    """Every chunk in the solver process, or the first ``here`` flushes in this one (the solver
+    process then starts from the warm start they left)."""
+    monkeypatch.setattr("shoulder_ros.bag.process.SolverProcess", _ready_after(here))
     # diagnostics every 50 ms of bag time: ticks inside chunks, between chunks, and with nothing staged
     one, two = _run(tmp_path, faulty_session(), chunk, {"diagnostics_period_s": 0.05})
     assert one.solver_process is None and two.solver_process == "solver process"
     assert two.chunks > 1 and two.processed == one.processed > 500
+    assert 0 < two.chunks_elsewhere <= two.chunks - (here > 0) and (here > 0 or two.chunks_elsewhere == two.chunks)
     assert two.joint.rejected == one.joint.rejected and sum(two.joint.rejected.values()) > 20
     a, b = one.as_dict(), two.as_dict()
     for d in (a, b):
-        for k in ("elapsed_s", "output", "csv", "solver_process"):
+        for k in ("elapsed_s", "output", "csv", "solver_process", "chunks_elsewhere"):
             d.pop(k)
     assert a == b
     assert_same_bags(tmp_path / "one", tmp_path / "two")
@@ -92,7 +117,7 @@ def test_the_solver_process_equals_the_per_sample_run_as_one_process_does(tmp_pa
     ref = process_bag(inp, tmp_path / "ref", ProcessOptions(batch=False))
     got = process_bag(inp, tmp_path / "got", ProcessOptions(chunk_samples=64, pipeline=True))
     assert got.solver_process == "solver process"
-    got.solver_process = None
+    got.solver_process, got.chunks_elsewhere = None, 0
     assert_same_summary(ref, got)
     from test_bag_batch import compare_bags
 
@@ -104,7 +129,7 @@ def test_auto_uses_the_solver_process_only_for_a_long_bag_on_two_cpus(tmp_path, 
     auto = ProcessOptions(pipeline=None)  # the command line's default
     assert process_bag(inp, tmp_path / "auto", auto).solver_process is None  # short: the start costs more
     monkeypatch.setattr("shoulder_ros.bag.process.PIPELINE_MIN_SAMPLES", 10)
-    assert PIPELINE_MIN_SAMPLES == 20_000
+    assert PIPELINE_MIN_SAMPLES == 50_000
     assert pipeline_mod.usable_cpus() >= 2, "this test needs two CPUs"
     assert process_bag(inp, tmp_path / "long", auto).solver_process == "solver process"
     # Python's default: one process (a script must guard its main module to spawn one)
@@ -122,9 +147,8 @@ def test_a_solver_process_that_dies_has_the_bag_redone_in_one_process(tmp_path, 
     equal a run in one process, the summary says so, and nothing of the first try is left."""
     inp = write_bag(tmp_path / "in", session(duration=20.0, rate_hz=200.0, extras=False))
     started = []
-    real = pipeline_mod.SolverProcess
 
-    class Watched(real):
+    class Watched(_ready_after(0)):
         def __init__(self, parameters):
             super().__init__(parameters)
             started.append(self.pid)
@@ -152,9 +176,8 @@ def test_a_stop_request_ends_the_solver_process_and_leaves_nothing(tmp_path, mon
     """A stop request (Ctrl-C of the command line) while a chunk is in the solver process."""
     inp = write_bag(tmp_path / "in", session(duration=20.0, rate_hz=200.0, extras=False))
     seen = []
-    real = pipeline_mod.SolverProcess
 
-    class Watched(real):
+    class Watched(_ready_after(0)):
         def receive(self, should_stop=None):
             seen.append(self.pid)
             return super().receive(should_stop)
@@ -182,7 +205,8 @@ def test_the_command_line_option(tmp_path, capsys):
 
     inp = write_bag(tmp_path / "in", session(duration=1.0, rate_hz=100.0, extras=False))
     assert cli_main(["bag", "process", str(inp), "-o", str(tmp_path / "on"), "--pipeline", "on"]) == 0
-    assert "chunks solved in a second process (--pipeline)" in capsys.readouterr().out
+    assert re.search(r"\b[0-9]+ of [1-9][0-9]* chunks solved in a second process \(--pipeline\)",
+                     capsys.readouterr().out)
     assert cli_main(["bag", "process", str(inp), "-o", str(tmp_path / "auto")]) == 0
     assert "second process" not in capsys.readouterr().out  # auto: a short bag stays in one process
     assert_same_bags(tmp_path / "on", tmp_path / "auto")

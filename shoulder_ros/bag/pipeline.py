@@ -62,9 +62,12 @@ def _serve(conn, parameters: dict):
     try:
         conn.send(("ready", None))
         while True:
-            inputs = conn.recv()
-            if inputs is None:
+            item = conn.recv()
+            if item is None:
                 return
+            inputs, warm = item
+            if warm is not None:  # the warm start the chunks solved before by the parent left
+                solver_state.solver.active_set = warm
             t0 = time.perf_counter()
             try:
                 res = solve_inputs(model, inputs, solver_state)
@@ -104,11 +107,22 @@ class SolverProcess:
     def __exit__(self, *exc):
         self.close()
 
-    def submit(self, inputs: dict):
+    @property
+    def ready(self) -> bool:
+        """Whether the process has built its model and takes chunks (never waits; raises
+        :class:`PipelineLost` when it could not start)."""
+        if not self._ready and self._conn.poll(0):
+            self._get()
+            self._ready = True
+        return self._ready
+
+    def submit(self, inputs: dict, warm=None):
+        """A chunk's inputs; ``warm``: the load-sharing warm start (active set) to solve it from,
+        when chunks before it were solved elsewhere (None: the one the process's chunks left)."""
         if self.pending:
             raise RuntimeError("receive the chunk in the solver process before submitting the next")
         try:
-            self._conn.send(inputs)
+            self._conn.send((inputs, warm))
         except (OSError, EOFError) as err:
             raise PipelineLost(f"the solver process is gone ({self._exit()})") from err
         self.pending += 1
@@ -142,10 +156,10 @@ class SolverProcess:
         return "still running" if code is None else f"exit code {code}"
 
     def close(self):
-        """Ends the process (at once when it still solves a chunk: that result is not wanted)."""
+        """Ends the process (at once when it still starts or solves a chunk: nothing of it is wanted)."""
         if self._proc is None:
             return
-        if not self.pending:
+        if self._ready and not self.pending:
             try:
                 self._conn.send(None)
             except (OSError, EOFError):

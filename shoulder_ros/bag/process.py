@@ -60,9 +60,10 @@ HAND_LOAD_TYPE = "std_msgs/msg/Float64"
 WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
 #: prefix of input topics that carry the name of an output topic
 RECORDED_PREFIX = "/recorded"
-#: JointState messages from which ``pipeline`` None (auto) solves in a second process (its start,
-#: a new interpreter that builds the model, takes about 1-2 s)
-PIPELINE_MIN_SAMPLES = 20_000
+#: JointState messages from which ``pipeline`` None (auto) solves in a second process (it starts
+#: in about 1-2 s, a new interpreter that builds the model; this process solves the chunks until
+#: then; with fewer samples the gain is small: docs/performance.md)
+PIPELINE_MIN_SAMPLES = 50_000
 #: rejection reasons added by the bag reader to those of the stream
 BAG_REJECT_REASONS = ("undecodable", "output_error")
 
@@ -241,6 +242,7 @@ class ProcessSummary:
     #: how the chunks were solved: None (in this process), "solver process", or "redone in one
     #: process: <reason>" when the solver process could not go on
     solver_process: str | None = None
+    chunks_elsewhere: int = 0  # of the chunks, solved in the solver process
 
     @property
     def processed(self) -> int:
@@ -282,7 +284,7 @@ class ProcessSummary:
             out.append(f"  {self.chunks_replayed} of {self.chunks} chunks replayed sample by sample (a sample the "
                        f"stream rejected after its solve, or a batch solve that failed)")
         if self.solver_process == "solver process":
-            out.append("  chunks solved in a second process (--pipeline)")
+            out.append(f"  {self.chunks_elsewhere} of {self.chunks} chunks solved in a second process (--pipeline)")
         elif self.solver_process:
             out.append(f"  chunks {self.solver_process}")
         rate = self.processed / self.elapsed_s if self.elapsed_s > 0 else 0.0
@@ -653,8 +655,21 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
 
                 inflight = collections.deque()  # [ticket, events, submitted, deferred diagnostics]
 
+                handed_over = [False]  # chunks go to the solver process (from when it is ready)
+
+                def solver_ready():
+                    nonlocal solver
+                    try:
+                        return solver.ready
+                    except PipelineLost as err:  # it could not start: nothing was handed over, go on here
+                        solver.close()
+                        solver = None
+                        summary.solver_process = f"solved in one process: {err}"
+                        return False
+
                 def flush():
-                    if solver is None:
+                    if solver is None or not (handed_over[0] or solver_ready()):
+                        # in this process; while the solver process starts, too (about 1-2 s)
                         write_chunk(chunker.solve(), pending)
                         pending.clear()
                         return
@@ -666,8 +681,10 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
                     pending.clear()
                     before = inflight.popleft() if inflight else None
                     res = solver.receive(should_stop) if before is not None and before[2] else None
-                    if entry[2]:
-                        solver.submit(inputs)
+                    if entry[2]:  # the first one from the warm start of the chunks solved here
+                        solver.submit(inputs, None if handed_over[0] else stream.solver_state.solver.active_set)
+                        handed_over[0] = True
+                        summary.chunks_elsewhere += 1
                     inflight.append(entry)
                     if before is not None:
                         write_solved(before, res)
