@@ -27,6 +27,8 @@ __all__ = ["SolverProcess", "PipelineLost", "usable_cpus"]
 
 #: how often a wait for the solver process checks that it still runs [s]
 POLL_S = 0.2
+#: the variables that set the BLAS threads of numpy's OpenBLAS (and of other BLAS builds)
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class PipelineLost(RuntimeError):
@@ -96,7 +98,20 @@ class SolverProcess:
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, args=(child, dict(parameters)), name="shoulder-stability-solver",
                                  daemon=True)
-        self._proc.start()
+        # one thread of BLAS in it: the two processes have a core each, and BLAS threads waiting
+        # for work would take the other's (measured: the same speed, less CPU); a value the user
+        # set is kept
+        import os
+
+        saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
+        try:
+            for k in _BLAS_THREADS:
+                os.environ.setdefault(k, "1")
+            self._proc.start()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
         child.close()
         self.pending = 0
         self._ready = False
