@@ -66,7 +66,7 @@ def add_parser(subparsers) -> None:
                     help="samples per chunk of the batch path (default 1024; memory grows with it, not with the bag)")
     pp.add_argument("--pipeline", choices=("auto", "on", "off"), default="auto",
                     help="solve the chunks in a second process while this one reads and writes (same outputs, "
-                         "two cores): auto (default) for one bag of at least 20000 samples when two CPUs are free")
+                         "two cores): auto (default) for one bag of at least 50000 samples when two CPUs are free")
     node = pp.add_argument_group(
         "estimator settings", "The live node's parameters, so that the results equal the node's: a parameters "
         "file first, then the options below, then --set. Unset ones take the node's defaults.")
