@@ -28,8 +28,8 @@ from shoulder_ros.motions import varied_motion
 
 
 def bench_bag(n: int = 100000, rate_hz: float = 1000.0, *, workdir=None, csv: bool = False,
-              paths=("per_sample", "batch", "pipeline"), chunk: int = 1024, stages: int = 20000, batch_reference: int = 100000,
-              parameters=None) -> dict:
+              paths=("per_sample", "batch", "pipeline"), chunk: int = 1024, stages: int = 20000,
+              batch_reference: int = 100000, parameters=None) -> dict:
     """Throughput of ``bag process`` on a bag of ``n`` JointState samples of a varied motion.
 
     The bag (mcap) is written first (``write_s``, not part of the figure); each run reads it,

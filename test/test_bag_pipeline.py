@@ -165,7 +165,8 @@ def test_a_solver_process_that_dies_has_the_bag_redone_in_one_process(tmp_path, 
     assert got.solver_process.startswith("redone in one process: the solver process died (exit code -9)"), \
         got.solver_process
     assert any("redone in one process" in line for line in got.lines())
-    ref = process_bag(inp, tmp_path / "ref", ProcessOptions(chunk_samples=256, pipeline=False), csv=tmp_path / "ref.csv")
+    ref = process_bag(inp, tmp_path / "ref", ProcessOptions(chunk_samples=256, pipeline=False),
+                      csv=tmp_path / "ref.csv")
     assert got.processed == ref.processed == 4001
     assert_same_bags(tmp_path / "ref", tmp_path / "got")
     _tables_equal(tmp_path / "ref.csv", tmp_path / "got.csv")

@@ -11,7 +11,9 @@ The solver process builds the model and a stream from the same node parameters a
 process (:func:`shoulder_ros.runtime.model_from_parameters`, ``stream_from_parameters``: the
 model is immutable, the stream's solver state starts as a fresh stream's) and solves the
 chunks in the order they come, each with the solver state the chunks before it left
-(:func:`~shoulder_ros.model.chunked.solve_inputs`). Its results are those of the in-process
+(:func:`~shoulder_ros.model.chunked.solve_inputs`). While it starts (a new interpreter, about
+1-2 s) ``bag process`` solves the chunks itself, then hands over with the load-sharing warm
+start those left (:meth:`SolverProcess.submit`). Its results are those of the in-process
 chunked path bit for bit, apart from the compute times.
 
 Anything unexpected (a chunk with a sample that is not finite, which the in-process path

@@ -497,7 +497,8 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
             except (OSError, RuntimeError) as err:  # e.g. no process may be started here
                 summary.solver_process = f"solved in one process: the solver process did not start ({err})"
 
-        with (solver if solver is not None else contextlib.nullcontext()), bag_out, (csv_out if csv_out is not None else contextlib.nullcontext()):
+        none = contextlib.nullcontext()
+        with (solver if solver is not None else none), bag_out, (csv_out if csv_out is not None else none):
             writer = BagWriter(
                 bag_out.path, storage=opts.storage, version=opts.version, store=store, shown_as=bag_out.final).open()
             try:
