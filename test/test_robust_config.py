@@ -226,7 +226,7 @@ def test_locked_threshold_and_hysteresis_refuse_changes_and_keep_their_values(ex
         d = node.describe_parameter(name)
         assert d.read_only and f'Locked read-only by {LOCK_PARAM}' in d.description
     assert node.describe_parameter(LOCK_PARAM).read_only
-    before = (node.settings, node.stream._monitor.threshold, node.stream._monitor.hysteresis)
+    before = (node.settings, node.stream.monitor.threshold, node.stream.monitor.hysteresis)
     assert before[1] == pytest.approx(math.radians(3.0)) and before[2] == pytest.approx(math.radians(1.5))
     for params in ([Parameter('threshold_deg', value=-10.0)], [Parameter('hysteresis_deg', value=0.0)],
                    [Parameter('threshold_deg', value=3.0)],  # even the value it has
@@ -235,7 +235,7 @@ def test_locked_threshold_and_hysteresis_refuse_changes_and_keep_their_values(ex
         assert not res.successful and 'read-only' in res.reason and params[0].name in res.reason
     res = node.set_parameters_atomically([Parameter('hand_load_kg', value=4.0), Parameter('threshold_deg', value=0.0)])
     assert not res.successful and 'threshold_deg' in res.reason
-    assert (node.settings, node.stream._monitor.threshold, node.stream._monitor.hysteresis) == before
+    assert (node.settings, node.stream.monitor.threshold, node.stream.monitor.hysteresis) == before
     assert node.get_parameter('threshold_deg').value == 3.0 and node.get_parameter('hand_load_kg').value == 0.0
     # the other run-time parameters still change
     assert node.set_parameters([Parameter('hand_load_kg', value=1.0)])[0].successful

@@ -29,7 +29,6 @@ import heapq
 import struct
 import zlib
 from dataclasses import dataclass, field
-from io import BytesIO
 from pathlib import Path
 
 __all__ = ["McapScan", "ChunkEntry", "Damage", "scan_mcap", "RecoveredReader", "MCAP_MAGIC"]
