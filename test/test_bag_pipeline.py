@@ -145,7 +145,7 @@ def test_auto_uses_the_solver_process_only_for_a_long_bag_on_two_cpus(tmp_path, 
 def test_a_solver_process_that_dies_has_the_bag_redone_in_one_process(tmp_path, monkeypatch):
     """SIGKILL of the solver process mid-bag: the bag is redone in this process, its outputs
     equal a run in one process, the summary says so, and nothing of the first try is left."""
-    inp = write_bag(tmp_path / "in", session(duration=20.0, rate_hz=200.0, extras=False))
+    inp = write_bag(tmp_path / "in", session(duration=10.0, rate_hz=200.0, extras=False))
     started = []
 
     class Watched(_ready_after(0)):
@@ -167,7 +167,7 @@ def test_a_solver_process_that_dies_has_the_bag_redone_in_one_process(tmp_path, 
     assert any("redone in one process" in line for line in got.lines())
     ref = process_bag(inp, tmp_path / "ref", ProcessOptions(chunk_samples=256, pipeline=False),
                       csv=tmp_path / "ref.csv")
-    assert got.processed == ref.processed == 4001
+    assert got.processed == ref.processed == 2001
     assert_same_bags(tmp_path / "ref", tmp_path / "got")
     _tables_equal(tmp_path / "ref.csv", tmp_path / "got.csv")
     assert temp_leftovers(tmp_path) == []

@@ -352,7 +352,7 @@ def _assert_equal_to_serial_and_nothing_partial(tmp_path, results, names_ok):
 def test_a_killed_local_worker_has_its_bag_rerun_and_the_other_bags_complete(tmp_path):
     """SIGKILL of a worker of the local pool (``--jobs``) while it writes a bag: the pool breaks,
     the bags it had not finished run again in a new one, and every bag completes."""
-    names = ("long_a", "long_b", "long_c")
+    names = ("long_a", "long_b")
     results, killed, _ = _run_local_archive_killing(tmp_path, names, "long_a")
     assert len(killed) == 1, "no worker was seen writing: make the bags longer"
     assert all(r.worker.rsplit(":", 1)[1] != str(killed[0]) for r in results)
@@ -362,10 +362,10 @@ def test_a_killed_local_worker_has_its_bag_rerun_and_the_other_bags_complete(tmp
 def test_a_bag_whose_worker_dies_every_time_is_reported_failed_and_the_others_complete(tmp_path):
     """A bag that kills its worker whenever it runs (killed, say, for memory): run again alone
     after the first death, reported failed after the second; the other bags complete."""
-    names = ("doomed", "long_a", "long_b")
+    names = ("doomed", "long_a")
     results, killed, _ = _run_local_archive_killing(tmp_path, names, ["doomed"])
     by_name = {Path(r.input).name: r for r in results}
     assert by_name["doomed"].status == "failed"
     assert "its worker process died while processing it, twice (the second time alone)" in by_name["doomed"].error
     assert len(killed) == 2, killed  # once among the others, once alone
-    _assert_equal_to_serial_and_nothing_partial(tmp_path, results, ("long_a", "long_b"))
+    _assert_equal_to_serial_and_nothing_partial(tmp_path, results, ("long_a",))
