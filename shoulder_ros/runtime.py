@@ -570,7 +570,7 @@ class MarkerSchedule:
 
 def diagnostics_status(stream, header_ns: int, *, name: str, now_ns: int, last_input_ns, stale_timeout_ns: int,
                        published: int, markers_published: int, stability_on: bool = True, output_errors=None,
-                       queue_depth=None, aux_received=None, source=None, output_topics=None) -> dict:
+                       queue_depth=None, aux_received=None, source=None, output_topics=None, stats=None) -> dict:
     """The ``/diagnostics`` DiagnosticArray of ``stream`` as plain fields, as the node and ``bag process`` report it.
 
     ``header_ns``: the header stamp. ``now_ns`` and ``last_input_ns`` (None: no sample yet) are
@@ -580,10 +580,12 @@ def diagnostics_status(stream, header_ns: int, *, name: str, now_ns: int, last_i
     when given: ``output_errors``, ``queue_depth`` and ``aux_received`` (topic -> messages
     received, hand_load and interaction_wrench) by the node, ``source`` by ``bag process``, and
     ``output_topics`` (the per-sample topics published, relative names; ``none`` when empty) by both.
+    ``stats``: counters to report instead of the stream's own (``bag process`` reports a tick
+    whose chunk was solved in another process with the counts of that moment).
     """
     from . import outputs  # noqa: PLC0415
 
-    st = stream.stats
+    st = stream.stats if stats is None else stats
     age_ns = None if last_input_ns is None else max(now_ns - last_input_ns, 0)
     extra = {'published_samples': published}
     if output_topics is not None:

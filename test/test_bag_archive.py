@@ -33,6 +33,7 @@ from shoulder_ros.cli import main as cli_main  # noqa: E402
 from shoulder_ros.motions import builtin_motion  # noqa: E402
 
 from ros_support import child_env  # noqa: E402
+from test_bag_process import table_rows  # noqa: E402
 
 GOOD = ("abduction", "end_range", "short_db3")
 
@@ -86,12 +87,6 @@ def run_cli(capsys, *argv):
     return code, cap.out, cap.err
 
 
-def table(path) -> list[dict]:
-    """The per-sample table without its wall-clock column (compute time differs from run to run)."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        return [{k: v for k, v in row.items() if k != "compute_time_us"} for row in csv.DictReader(fh)]
-
-
 def summary_rows(out: Path) -> dict:
     with open(out / "summary.csv", newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
@@ -129,12 +124,12 @@ def test_dask_archive_equals_the_serial_run_reports_failures_and_reruns_skip(clu
     # the outputs equal the serial run's: every table row, every contact-force message
     for name in GOOD:
         ref_bag, ref_csv = serial[name]
-        assert table(tables / f"{name}.csv") == table(ref_csv), name
+        assert table_rows(tables / f"{name}.csv") == table_rows(ref_csv), name
         assert contact_topic(out / name) == contact_topic(ref_bag), name
     rows = summary_rows(out)
     assert set(rows) == set(GOOD) | {"rejected", "corrupt"}
     for name in GOOD:
-        r, ref = rows[name], table(serial[name][1])
+        r, ref = rows[name], table_rows(serial[name][1])
         assert r["status"] == "ok" and r["error"] == ""
         assert int(r["samples"]) == int(r["processed"]) == len(ref) and r["rejected"] == "0" and r["lost"] == "0"
         peak = max(float(row["contact_N"]) for row in ref)
@@ -168,7 +163,7 @@ def test_dask_archive_equals_the_serial_run_reports_failures_and_reruns_skip(clu
     code, text, err = run_cli(capsys, bags, "-o", out, "--csv", tables, "--scheduler", c.scheduler_address,
                               "--no-progress")
     assert code == 1 and "1 of 5 bags processed, 2 skipped" in err
-    assert table(tables / "end_range.csv") == table(serial["end_range"][1])
+    assert table_rows(tables / "end_range.csv") == table_rows(serial["end_range"][1])
     assert summary_rows(out)["end_range"]["status"] == "ok"
     # --overwrite redoes every bag
     code, text, err = run_cli(capsys, bags, "-o", out, "--csv", tables, "--scheduler", c.scheduler_address,
@@ -293,7 +288,7 @@ def test_a_killed_worker_has_its_bag_rerun_elsewhere_and_leaves_nothing_partial(
     assert all(r.worker.rsplit(":", 1)[1] != str(victim[0]) for r in results)
     for name in ("long_a", "long_b"):
         process_bag(bags / name, tmp_path / f"serial_{name}", csv=tmp_path / f"serial_{name}.csv")
-        assert table(tmp_path / "tables" / f"{name}.csv") == table(tmp_path / f"serial_{name}.csv")
+        assert table_rows(tmp_path / "tables" / f"{name}.csv") == table_rows(tmp_path / f"serial_{name}.csv")
     # nothing partial: the dead worker's temporary folder was removed, no stray files
     assert not victim[1].exists()
     assert sorted(p.name for p in out.iterdir()) == ["long_a", "long_b", "summary.csv"]

@@ -19,7 +19,7 @@ from shoulder_ros.bag import pipeline as pipeline_mod
 from shoulder_ros.bag.process import PIPELINE_MIN_SAMPLES
 
 from test_bag_batch import TIMING, assert_same_summary, faulty_session
-from test_bag_process import read_bag, session, temp_leftovers, write_bag
+from test_bag_process import read_bag, session, table_rows, temp_leftovers, write_bag
 
 DIAG = "diagnostic_msgs/msg/DiagnosticArray"
 ESTIMATE = "shoulder_msgs/msg/StabilityEstimate"
@@ -48,14 +48,8 @@ def assert_same_bags(a, b):
 
 
 def _tables_equal(a, b):
-    import csv
-
-    def rows(p):
-        with open(p, newline="", encoding="utf-8") as fh:
-            return [{k: v for k, v in r.items() if k not in TIMING} for r in csv.DictReader(fh)]
-
-    ra, rb = rows(a), rows(b)
-    assert ra and ra == rb
+    ra = table_rows(a)
+    assert ra and ra == table_rows(b)
 
 
 def _ready_after(flushes: int):

@@ -146,6 +146,12 @@ def temp_leftovers(folder) -> list:
     return [p.name for p in Path(folder).iterdir() if p.name.startswith(TEMP_PREFIX) or p.name.endswith(".part")]
 
 
+def table_rows(path) -> list[dict]:
+    """A per-sample table's rows without its wall-clock column (compute time differs between runs)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        return [{k: v for k, v in row.items() if k != "compute_time_us"} for row in csv.DictReader(fh)]
+
+
 # -- round trips --------------------------------------------------------------------------------
 @pytest.mark.parametrize("storage, version", [("mcap", 8), ("mcap", 9), ("sqlite3", 8), ("sqlite3", 9)])
 def test_round_trip_matches_the_core(tmp_path, storage, version):
@@ -244,11 +250,7 @@ def test_chunked_csv_equals_one_table(tmp_path, monkeypatch):
     monkeypatch.setattr(process_mod._CsvSink, "CHUNK", 7)
     process_bag(inp, tmp_path / "b", csv=tmp_path / "b.csv")
 
-    def rows(p):
-        with open(p) as f:
-            return [{k: v for k, v in r.items() if k != "compute_time_us"} for r in csv.DictReader(f)]
-
-    assert rows(tmp_path / "a.csv") == rows(tmp_path / "b.csv")
+    assert table_rows(tmp_path / "a.csv") == table_rows(tmp_path / "b.csv")
     assert temp_leftovers(tmp_path) == []
 
 

@@ -24,7 +24,7 @@ from ros_support import child_env
 from shoulder_ros import outputs
 from shoulder_ros.bag.writer import TEMP_PREFIX
 from node_harness import JOINTS, Collector, qos, reference, stamp_of, start
-from test_bag_process import session, temp_leftovers, write_bag
+from test_bag_process import session, table_rows, temp_leftovers, write_bag
 
 BIN = Path(sys.executable).parent
 MS = 1_000_000
@@ -283,18 +283,9 @@ def test_bag_process_denied_its_output_folder_fails_cleanly(tmp_path):
 
 
 # -- a worker process of the local engine killed ------------------------------------------------
-def _table_rows(path) -> list[dict]:
-    """A per-sample table without its wall-clock column (compute time differs between runs)."""
-    import csv
-
-    with open(path, newline="", encoding="utf-8") as fh:
-        return [{k: v for k, v in row.items() if k != "compute_time_us"} for row in csv.DictReader(fh)]
-
-
-def _run_local_archive_killing(tmp_path, names, doomed):
-    """``bag process`` of bags ``names`` on the local engine (2 workers), SIGKILLing every worker
-    seen writing a bag of ``doomed`` (the first one only when ``doomed`` is a string). Returns
-    (results, killed pids, jobs)."""
+def _run_local_archive_killing(tmp_path, names, doomed, every=False):
+    """``bag process`` of bags ``names`` on the local engine (2 workers), SIGKILLing the first
+    worker seen writing the bag ``doomed`` (``every``: each one). Returns (results, killed pids, jobs)."""
     import threading
 
     from shoulder_ros.bag.archive import run_archive
@@ -319,13 +310,11 @@ def _run_local_archive_killing(tmp_path, names, doomed):
 
     th = threading.Thread(target=run)
     th.start()
-    every = not isinstance(doomed, str)
-    targets = set(doomed) if every else {doomed}
     deadline = time.monotonic() + 240
     while th.is_alive() and time.monotonic() < deadline and (every or not killed):
         for tmp in out.glob(TEMP_PREFIX + "*") if out.exists() else ():
             pid = int(tmp.name[len(TEMP_PREFIX):].split("-", 1)[0])
-            if pid not in killed and pid != os.getpid() and any(any(tmp.glob(f"{n}/*.mcap")) for n in targets):
+            if pid not in killed and pid != os.getpid() and any(tmp.glob(f"{doomed}/*.mcap")):
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(pid, signal.SIGKILL)
                 killed.append(pid)
@@ -343,7 +332,7 @@ def _assert_equal_to_serial_and_nothing_partial(tmp_path, results, names_ok):
     for name in names_ok:
         assert by_name[name].status == "ok", by_name[name].error
         process_bag(tmp_path / "sessions" / name, tmp_path / f"serial_{name}", csv=tmp_path / f"serial_{name}.csv")
-        assert _table_rows(tables / f"{name}.csv") == _table_rows(tmp_path / f"serial_{name}.csv")
+        assert table_rows(tables / f"{name}.csv") == table_rows(tmp_path / f"serial_{name}.csv")
     # the dead workers' temporary folders were removed; only finished outputs and the summary
     assert sorted(p.name for p in out.iterdir()) == sorted(list(names_ok) + ["summary.csv"])
     assert [p.name for p in tables.iterdir() if p.name.startswith(TEMP_PREFIX) or p.name.endswith(".part")] == []
@@ -363,7 +352,7 @@ def test_a_bag_whose_worker_dies_every_time_is_reported_failed_and_the_others_co
     """A bag that kills its worker whenever it runs (killed, say, for memory): run again alone
     after the first death, reported failed after the second; the other bags complete."""
     names = ("doomed", "long_a")
-    results, killed, _ = _run_local_archive_killing(tmp_path, names, ["doomed"])
+    results, killed, _ = _run_local_archive_killing(tmp_path, names, "doomed", every=True)
     by_name = {Path(r.input).name: r for r in results}
     assert by_name["doomed"].status == "failed"
     assert "its worker process died while processing it, twice (the second time alone)" in by_name["doomed"].error

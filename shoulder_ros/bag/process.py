@@ -292,13 +292,15 @@ class ProcessSummary:
         return out
 
 
-class _CountersOf:
-    """A stream as :func:`~shoulder_ros.runtime.diagnostics_status` reads it, with other counters."""
+@dataclass
+class _InFlight:
+    """A chunk handed to the solver process: what :meth:`ChunkedStream.take` returned (an empty
+    list: no sample, nothing sent), the other messages of its time, and the diagnostics ticks
+    that wait for it (bag time, the counters then, the last JointState's log time then)."""
 
-    def __init__(self, stream, stats):
-        self.stats = stats
-        self.state = stream.state
-        self.default_hand_load_kg = stream.default_hand_load_kg
+    ticket: list
+    events: list
+    ticks: list = field(default_factory=list)
 
 
 def _stamp_ns(stamp) -> int:
@@ -530,8 +532,7 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
 
                 def diagnostics(now_ns, counters=None, last_log=None):  # as the node reports, plus the source
                     """``counters``, ``last_log``: those of an earlier moment (the stream's now: None)."""
-                    src = stream if counters is None else _CountersOf(stream, counters)
-                    d = diagnostics_status(src, now_ns, name=opts.diagnostics_name, now_ns=now_ns,
+                    d = diagnostics_status(stream, now_ns, name=opts.diagnostics_name, now_ns=now_ns, stats=counters,
                                            last_input_ns=last_joint_log if counters is None else last_log,
                                            stale_timeout_ns=stale_ns,
                                            published=joint.accepted, markers_published=summary_markers[0],
@@ -654,9 +655,8 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
                             sink.add(chunk.output(k), ln)
                     pending.clear()
 
-                inflight = collections.deque()  # [ticket, events, submitted, deferred diagnostics]
-
-                handed_over = [False]  # chunks go to the solver process (from when it is ready)
+                inflight = collections.deque()  # _InFlight of the chunks handed over, oldest first
+                handed_over = False  # chunks go to the solver process (from when it is ready)
 
                 def solver_ready():
                     nonlocal solver
@@ -669,44 +669,43 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
                         return False
 
                 def flush():
-                    if solver is None or not (handed_over[0] or solver_ready()):
+                    nonlocal handed_over
+                    if solver is None or not (handed_over or solver_ready()):
                         # in this process; while the solver process starts, too (about 1-2 s)
                         write_chunk(chunker.solve(), pending)
-                        pending.clear()
                         return
                     # the solver process solved the chunk before while this one was staged: its
                     # result first (so neither process waits to send), then this chunk in, then
                     # the one before out, while the solver process solves this one
                     inputs, ticket = chunker.take()
-                    entry = [ticket, pending[:], inputs is not None, []]
+                    entry = _InFlight(ticket, pending[:])
                     pending.clear()
                     before = inflight.popleft() if inflight else None
-                    res = solver.receive(should_stop) if before is not None and before[2] else None
-                    if entry[2]:  # the first one from the warm start of the chunks solved here
-                        solver.submit(inputs, None if handed_over[0] else stream.solver_state.solver.active_set)
-                        handed_over[0] = True
+                    solved = solver.receive(should_stop) if before is not None and before.ticket else None
+                    if ticket:  # the first one from the warm start of the chunks solved here
+                        solver.submit(inputs, None if handed_over else stream.solver_state.solver.active_set)
+                        handed_over = True
                         summary.chunks_elsewhere += 1
                     inflight.append(entry)
                     if before is not None:
-                        write_solved(before, res)
+                        write_solved(before, solved)
 
-                def write_solved(entry, res):
-                    ticket, events, submitted, deferred = entry
-                    write_chunk(chunker.finish(ticket, *res) if submitted else chunker.finish(ticket, None), events)
-                    for tick_ns, counters, last_log in deferred:
+                def write_solved(entry, solved):
+                    write_chunk(chunker.finish(entry.ticket, solved), entry.events)
+                    for tick_ns, counters, last_log in entry.ticks:
                         diagnostics(tick_ns, counters_at(counters, stream.stats), last_log)
 
                 def tick(now_ns):
                     """The diagnostics at bag time ``now_ns``, once every sample before it is solved."""
                     if inflight:  # the counts of this moment, with the solve counts of the chunks staged by now
-                        inflight[-1][3].append((now_ns, chunker.stats_now(), last_joint_log))
+                        inflight[-1].ticks.append((now_ns, chunker.stats_now(), last_joint_log))
                     else:
                         diagnostics(now_ns)
 
                 def drain():
                     while inflight:
                         entry = inflight.popleft()
-                        write_solved(entry, solver.receive(should_stop) if entry[2] else None)
+                        write_solved(entry, solver.receive(should_stop) if entry.ticket else None)
 
                 if progress is not None:
                     progress(0, total)

@@ -286,12 +286,14 @@ class ChunkedStream:
         self._reset_chunk()
         return inputs, ticket
 
-    def finish(self, ticket, res, seconds: float = 0.0) -> SolvedChunk:
-        """The :class:`SolvedChunk` of a chunk :meth:`take` handed over, from its result ``res``
-        (every sample finite: the caller checks) and its solve time [s]; applies the hysteresis
-        and the counters as :meth:`solve` does. Chunks are finished in the order they were taken."""
+    def finish(self, ticket, solved=None) -> SolvedChunk:
+        """The :class:`SolvedChunk` of a chunk :meth:`take` handed over, from ``solved``: its
+        result (every sample finite: the caller checks) and solve time [s], or None for a chunk
+        with no sample; applies the hysteresis and the counters as :meth:`solve` does. Chunks
+        are finished in the order they were taken."""
         if not ticket:
             return SolvedChunk.empty()
+        res, seconds = solved
         return self._finish(ticket, res, seconds)
 
     def stats_now(self):

@@ -532,7 +532,9 @@ def _active_layout(n: int, lower, upper):
     is_free[free] = True
     bound_value = np.zeros(n)
     bound_value[list(upper)] = 1.0
-    return free, lo, hi, is_free, bound_value
+    for x in (lo, hi, is_free, bound_value):
+        x.flags.writeable = False
+    return tuple(free), lo, hi, is_free, bound_value
 
 
 def _gram(Ar, idx):
