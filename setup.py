@@ -36,6 +36,7 @@ setup(
     ],
     install_requires=[
         'numpy',
+        'numba',  # the compiled per-muscle loops (shoulder_ros.model.compiled)
         'daqp',
         'scipy',
         'osqp',

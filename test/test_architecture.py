@@ -20,7 +20,7 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 PACKAGE_DIR = REPO_ROOT / 'shoulder_ros'
 
 #: third-party packages the numerical core may import (besides the standard library)
-CORE_THIRD_PARTY = frozenset({'numpy', 'scipy', 'osqp', 'daqp', 'yaml'})
+CORE_THIRD_PARTY = frozenset({'numpy', 'scipy', 'osqp', 'daqp', 'numba', 'yaml'})
 #: ROS Python packages (anything that needs a ROS build or install); message packages are also
 #: recognised by their suffix (:func:`is_ros`)
 ROS_PACKAGES = frozenset({'rclpy', 'rcl_interfaces', 'rosidl_runtime_py', 'rosidl_parser', 'rosidl_generator_py',

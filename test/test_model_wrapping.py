@@ -119,3 +119,20 @@ def test_moment_arms_continuous_near_zero_elevation(model):
     p = model.muscle_paths(q)
     assert np.all(np.isfinite(p.moment))
     assert np.abs(np.diff(p.length, axis=0)).max() < 1e-4
+
+
+@pytest.mark.parametrize("preset", ["paper", "default"])
+def test_one_sample_and_a_batch_share_one_compiled_path_stage(preset):
+    # The kernel's path stage is one compiled function for one sample and for a batch: one-shot
+    # solves and solve_batch give the same lengths, wrapping, lines of action and muscle angles
+    # on the same poses, to the last bits that the girdle rotations (still evaluated in each
+    # form's own arithmetic) differ by.
+    from shoulder_ros.motions import varied_motion  # noqa: PLC0415
+    m = ShoulderModel.from_config(preset=preset)
+    t, q = varied_motion(300, 100.0, seed=2)
+    batch = m.solve_batch(t, q)
+    one = [m.solve(q[k], np.zeros(3), np.zeros(3)) for k in range(len(t))]
+    for field in ("muscle_lengths", "muscle_wrapped", "muscle_directions", "muscle_anterior_angles"):
+        np.testing.assert_allclose(np.array([getattr(r, field) for r in one], dtype=float),
+                                   np.asarray(getattr(batch, field), dtype=float), rtol=0, atol=1e-13, err_msg=field)
+    assert batch.muscle_wrapped.any() and (~batch.muscle_wrapped).any()

@@ -14,7 +14,6 @@ import math
 import threading
 import time
 import weakref
-from types import SimpleNamespace
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -192,7 +191,10 @@ class _Paths(NamedTuple):
     wrapped: np.ndarray  # bool
     mom: object  # r x d per unit force, humerus frame [m] (per muscle, in the form's kind)
     dg: object  # unit line of action on the humerus, glenoid frame (likewise)
-    A: object  # (3, M) N m per unit activation, humerus frame (three lists; (N, 3, M) for a batch)
+    A: np.ndarray  # (3, M) N m per unit activation, humerus frame ((N, 3, M) for a batch)
+    C: np.ndarray  # (3, M) N per unit activation, glenoid frame: the contact force's part d F_max (likewise)
+    ap: object  # anterior angle of each line of action [rad] (:func:`.stability.force_angles`; form's kind)
+    si: object  # superior angle (likewise)
 
 
 class _Sharing(NamedTuple):
@@ -444,15 +446,13 @@ class ShoulderModel:
         self._R_sg_rows = rows(self._R_sg, False)
         self._origin_c = tuple(np.ascontiguousarray(self._origins[:, k]) for k in range(3))
         self._insertion_c = tuple(np.ascontiguousarray(self._insertions[:, k]) for k in range(3))
-        self._centre_c = f(anatomy.head_centre)
+        self._centre_a = np.array(anatomy.head_centre, dtype=float)
+        self._radius = float(anatomy.head_radius)
         self._g_c = f(self._g_thorax)
         self._pcsa = anatomy.pcsa
-        self._origin_rows = [tuple(o) for o in self._origins.tolist()]
         self._insertion_rows = [tuple(i) for i in self._insertions.tolist()]
-        self._fmax_list = self.max_forces.tolist()
-        #: the constants of the kernel in each form's kind (:mod:`.forms`), by ``form.batch``
-        self._form_constants = {False: SimpleNamespace(origins=self._origin_rows, fmax=self._fmax_list),
-                                True: SimpleNamespace(origins=self._origin_c, fmax=self.max_forces)}
+        #: the scapula-frame origins in each form's kind (:mod:`.forms`), by ``form.batch``
+        self._origins_of_form = {False: np.ascontiguousarray(self._origins), True: self._origin_c}
         # the elbow: forearm insertions turn about its axis (none without an elbow block)
         self._forearm = tuple(getattr(anatomy, "forearm_lines", ()))
         elbow = getattr(anatomy, "elbow", None)
@@ -836,15 +836,13 @@ class ShoulderModel:
         """Muscle paths over the head sphere, humerus frame [m]: lengths, wrapping, unit lines of
         action d on the humerus and their moments r x d about the joint centre; d in the glenoid
         frame; A = (r x d) F_max [N m] (humerus frame: the moment balance A a = D)."""
-        kc = self._form_constants[f.batch]
         if self._all_scapula:
-            origins = kc.origins
+            origins = self._origins_of_form[f.batch]
         else:  # thorax and clavicle origins move with the girdle
             c = None if j.R_tc is None else self._girdle_rhythm.joint_centre_rows(j.R_ts, j.R_tc, self._girdle, f.m)
             origins = self._origins_scapula(f, j.R_ts, j.R_tc, c)
-        length, wrapped, d, mom = f.paths(j.R_sh, origins, self._insertions_for(st, f, ef), self._centre_c,
-                                          self.anatomy.head_radius)
-        return _Paths(length, wrapped, mom, f.rotate(j.R_gh, d), f.matrix(mom, kc.fmax))
+        return _Paths(*f.paths(j.R_sh, j.R_gh, origins, self._insertions_for(st, f, ef), self._centre_a,
+                               self._radius, self.max_forces))
 
     def _stage_dynamics(self, st, f, R_th, w, al, hl, F_e, M_e, p_e, ef):
         """Inverse dynamics, humerus frame: the moment D [N m] the muscles must supply about the
@@ -862,7 +860,7 @@ class ShoulderModel:
         act, status, resid, qps = st.share(p.A, D)
         feas, demand, capacity, cap_feas = f.nothing_more(act.shape[:-1])
         if self._needs_region or self._with_capacity:
-            C = f.array(f.matrix(p.dg, self._form_constants[f.batch].fmax))
+            C = p.C
             f0g, A, Dv = f.array(mv(j.R_gh, f0)), f.array(p.A), f.array(D)
             if self._needs_region:
                 act, feas, demand, resid, extra = self._region_stage(st, f, act, status, resid, A, Dv, C, f0g)
@@ -899,7 +897,7 @@ class ShoulderModel:
         rv, rx, ry, _ = grp_l[self._group_cuff]
         dv, dx, dy, _ = grp_l[self._group_deltoid]
         ap, si = force_angles(f_g, m)
-        m_ap, m_si = f.angles(p.dg)
+        m_ap, m_si = p.ap, p.si
         margin = bsa["anterior"] - ap
         inside = inside_region(f_g, bsa, m) & cv
         status = f.col(s.status)
@@ -1016,7 +1014,7 @@ class ShoulderModel:
         lines turned about the elbow at ``ef`` [rad] (one sample: kept in the state ``st``; a
         batch: (N,))."""
         if not f.batch:
-            return self._insertion_rows if not ef else self._elbow_rows(st, ef)[0]
+            return self._insertions if not ef else self._elbow_rows(st, ef)[0]
         if ef is not None and self._forearm and np.any(ef != 0.0):
             flexed = self.insertions_at(ef)
             return tuple(np.ascontiguousarray(flexed[..., k]) for k in range(3))

@@ -12,10 +12,14 @@ The kernel (:meth:`.core.ShoulderModel._kernel`) is written once, in stages, ove
   sample at once.
 
 A form's methods are the only places where the two differ: how an expression is mapped over
-the muscles, how per-muscle values become the load-sharing matrices, how the muscle groups are
-summed, and how the numbers of a sample are gathered into a result. Every expression of the
-physics (paths, rotations, dynamics, loci, angles, the stability rules) is written once and
-evaluated by both.
+the muscles, how the muscle groups are summed, and how the numbers of a sample are gathered
+into a result. Every expression of the physics (paths, rotations, dynamics, loci, angles, the
+stability rules) is written once and evaluated by both.
+
+The per-muscle loops that run compiled (:mod:`.compiled`: the muscle paths with their
+load-sharing matrices and angles) are one function for both forms: it takes arrays with a
+leading sample axis, and one sample is a batch of one. The forms only convert their kind of
+numbers to those arrays and back.
 """
 
 from __future__ import annotations
@@ -23,14 +27,19 @@ from __future__ import annotations
 import numpy as np
 
 from .loadsharing import SolveStatus
-from .stability import force_angles
-from .vec3 import ARRAY, FLOAT, add, mtv, mv
-from .wrapping import path_components
+from .vec3 import ARRAY, FLOAT, add
+from .compiled import kernel_paths
 
 __all__ = ["ONE", "MANY"]
 
 _ZERO3 = np.zeros(3)
 _ZERO3.flags.writeable = False
+
+
+def _points(c):
+    """Point components (x, y, z), each (M,) or (N, M), as one (1, M, 3) or (N, M, 3) array."""
+    p = np.stack(np.broadcast_arrays(*c), -1)
+    return np.ascontiguousarray(p if p.ndim == 3 else p[None])
 
 
 class _One:
@@ -48,22 +57,18 @@ class _One:
         return [o if b == "scapula" else moved(b, o) for b, o in body_rows]
 
     @staticmethod
-    def paths(R_sh, origins_s, insertions, centre, radius):
-        """(length, wrapped, direction, moment) of every muscle over the head sphere, humerus frame:
-        origins (scapula frame) turned into the humerus frame, then :func:`.wrapping.path_components`."""
-        length, wrapped, d, _, mom, _ = zip(*[path_components(mtv(R_sh, o), i, centre, radius, FLOAT)
-                                              for o, i in zip(origins_s, insertions)])
-        return length, np.array(wrapped), d, mom
-
-    @staticmethod
-    def rotate(R, vs):
-        """R v of every muscle's vector."""
-        return [mv(R, v) for v in vs]
-
-    @staticmethod
-    def matrix(vs, fmax):
-        """The (3, M) matrix [v_j F_max,j] as three lists (rows)."""
-        return [[v[k] * f for v, f in zip(vs, fmax)] for k in range(3)]
+    def paths(R_sh, R_gh, origins_s, insertions, centre, radius, fmax):
+        """The muscle paths of the sample (:func:`.compiled.kernel_paths`; ``R_sh``, ``R_gh`` rows,
+        ``origins_s`` (scapula frame) and ``insertions`` (humerus frame) (M, 3) arrays or lists of
+        triples): (length (list), wrapped (M,), moments r x d (list of triples), lines of action in
+        the glenoid frame (likewise), A (3, M), C (3, M), the lines' anterior and superior angles
+        (lists))."""
+        length, wrapped, dg, mom, A, C, ap, si = kernel_paths(np.array(R_sh)[None], np.array(R_gh)[None],
+                                                              np.asarray(origins_s, dtype=float)[None],
+                                                              np.asarray(insertions, dtype=float)[None], centre,
+                                                              radius, fmax)
+        return (length[0].tolist(), wrapped[0], mom[0].tolist(), dg[0].tolist(), A[0], C[0], ap[0].tolist(),
+                si[0].tolist())
 
     @staticmethod
     def array(x):
@@ -94,11 +99,6 @@ class _One:
         for x in group_vectors[1:]:
             t = add(t, x)
         return t
-
-    @staticmethod
-    def angles(vs):
-        """(anterior, superior) angles of every muscle's direction (lists)."""
-        return tuple(zip(*[force_angles(v, FLOAT) for v in vs]))
 
     @staticmethod
     def gather(layout, vectors, scalars, per_muscle, dirs, group_f, group_m, group_l):
@@ -188,18 +188,15 @@ class _Many:
         return out
 
     @staticmethod
-    def paths(R_sh, origins_s, insertions, centre, radius):
-        length, wrapped, d, _, mom, _ = path_components(mtv(R_sh, origins_s), insertions, centre, radius, ARRAY)
-        return length, wrapped, d, mom
-
-    @staticmethod
-    def rotate(R, vs):
-        return mv(R, vs)
-
-    @staticmethod
-    def matrix(vs, fmax):
-        """The (N, 3, M) matrices [v_j F_max,j]."""
-        return np.stack([vs[0] * fmax, vs[1] * fmax, vs[2] * fmax], 1)
+    def paths(R_sh, R_gh, origins_s, insertions, centre, radius, fmax):
+        """The same for N samples (``R_sh``, ``R_gh`` rows of (N, 1) columns; ``origins_s`` and
+        ``insertions`` components of (M,) or (N, M)): length and wrapped (N, M), the moments and
+        lines of action as components of (N, M), A and C (N, 3, M), the angles (N, M)."""
+        length, wrapped, dg, mom, A, C, ap, si = kernel_paths(
+            np.ascontiguousarray(_Many.as_matrix(R_sh)), np.ascontiguousarray(_Many.as_matrix(R_gh)),
+            _points(origins_s), _points(insertions), centre, radius, fmax)
+        return (length, wrapped, (mom[..., 0], mom[..., 1], mom[..., 2]), (dg[..., 0], dg[..., 1], dg[..., 2]), A,
+                C, ap, si)
 
     @staticmethod
     def array(x):
@@ -217,10 +214,6 @@ class _Many:
     def total(forces, vs, group_vectors):
         """The same, over the muscles at once."""
         return tuple((forces * x).sum(axis=1, keepdims=True) for x in vs)
-
-    @staticmethod
-    def angles(vs):
-        return force_angles(vs, ARRAY)
 
     @staticmethod
     def gather(layout, vectors, scalars, per_muscle, dirs, group_f, group_m, group_l):
