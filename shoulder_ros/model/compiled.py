@@ -16,7 +16,9 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["wrap_paths", "kernel_paths"]
+from .stability import MIN_FORCE as _MIN_FORCE
+
+__all__ = ["wrap_paths", "kernel_paths", "kernel_resultants", "kernel_measures"]
 
 
 @njit(cache=True, nogil=True)
@@ -157,3 +159,172 @@ def kernel_paths(R_sh, R_gh, origins, insertions, centre, radius, fmax):
             ap[n, j] = math.atan2(g0, -g2)
             si[n, j] = math.atan2(g1, -g2)
     return length, wrapped, dg, mom, A, C, ap, si
+
+
+@njit(cache=True, nogil=True)
+def kernel_resultants(act, fmax, dg, mom, R_gh, f0, group_of, n_groups):
+    """The resultants stage for N samples: muscle forces F = a F_max [N] (N, M); each group's
+    resultant force sum F dg (glenoid frame) and moment about the joint centre R_gh sum F mom
+    (glenoid frame) (N, G, 3) [N, N m]; the contact force, the sum of the groups' forces plus
+    R_gh f0 (N, 3) [N], the force of the humerus on the glenoid.
+
+    ``act`` (N, M); ``dg``, ``mom`` (N, M, 3) from :func:`kernel_paths`; ``R_gh`` (N, 3, 3);
+    ``f0`` (N, 3): the joint force the muscles do not carry, humerus frame; ``group_of`` (M,):
+    each muscle's group. Sums run in muscle order within a group, then over the groups in order.
+    """
+    N, M = act.shape
+    forces = np.empty((N, M))
+    gf = np.zeros((N, n_groups, 3))
+    gm = np.zeros((N, n_groups, 3))
+    contact = np.empty((N, 3))
+    mh = np.empty(3)
+    for n in range(N):
+        for j in range(M):
+            F = act[n, j] * fmax[j]
+            forces[n, j] = F
+            g = group_of[j]
+            gf[n, g, 0] += F * dg[n, j, 0]
+            gf[n, g, 1] += F * dg[n, j, 1]
+            gf[n, g, 2] += F * dg[n, j, 2]
+        G = R_gh[n]
+        for g in range(n_groups):
+            mh[0] = 0.0
+            mh[1] = 0.0
+            mh[2] = 0.0
+            for j in range(M):
+                if group_of[j] == g:
+                    F = forces[n, j]
+                    mh[0] += F * mom[n, j, 0]
+                    mh[1] += F * mom[n, j, 1]
+                    mh[2] += F * mom[n, j, 2]
+            for k in range(3):
+                gm[n, g, k] = G[k, 0] * mh[0] + G[k, 1] * mh[1] + G[k, 2] * mh[2]
+        t0, t1, t2 = gf[n, 0, 0], gf[n, 0, 1], gf[n, 0, 2]
+        for g in range(1, n_groups):
+            t0, t1, t2 = t0 + gf[n, g, 0], t1 + gf[n, g, 1], t2 + gf[n, g, 2]
+        f00, f01, f02 = f0[n, 0], f0[n, 1], f0[n, 2]
+        contact[n, 0] = t0 + (G[0, 0] * f00 + G[0, 1] * f01 + G[0, 2] * f02)
+        contact[n, 1] = t1 + (G[1, 0] * f00 + G[1, 1] * f01 + G[1, 2] * f02)
+        contact[n, 2] = t2 + (G[2, 0] * f00 + G[2, 1] * f01 + G[2, 2] * f02)
+    return forces, gf, gm, contact
+
+
+@njit(cache=True, nogil=True)
+def _locus(fx, fy, fz, radius):
+    """(valid, anterior, superior, magnitude) of the line through the joint centre along f
+    (:func:`.stability.locus`)."""
+    mag = math.sqrt(fx * fx + fy * fy + fz * fz)
+    valid = (mag > _MIN_FORCE) and (fz < 0.0)
+    k = radius / max(mag, _MIN_FORCE) if valid else 0.0
+    return valid, fx * k, fy * k, mag
+
+
+@njit(cache=True, nogil=True)
+def kernel_measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_m, kf, ki, width):
+    """The stability measures of N samples and every number of each gathered in one row.
+
+    Inputs: ``act`` (N, M) the activations F / F_max; ``forces`` (N, M), ``gf``, ``gm`` (N, G, 3), ``contact`` (N, 3) from
+    :func:`kernel_resultants`; ``sc`` (N, 7): solve status, moment residual [N m], region
+    feasible (0/1), the three demands [Pa^2], capacity used; ``vec`` (N, 3, 3): omega, alpha
+    (humerus frame) and the required moment D; ``R_sh`` (N, 3, 3); ``dg``, ``length``, ``ap_m``,
+    ``si_m`` from :func:`kernel_paths`. ``kf``: glenoid radius [m], tan of the anterior,
+    posterior, superior and inferior balance stability angles, the anterior angle [rad], the
+    least compression of a valid estimate [N], the margin threshold [rad], the capacity
+    threshold, the rim tolerance, the singular sine of the YXY angles. ``ki``: the rotator
+    cuff's and the deltoid's group, the largest status of a balanced solve, 1 when the
+    capacity judges the state, 1 when the mode is constrained. ``width``: the row's length.
+
+    Returns (rows (N, width), flags (N, 7): contact locus valid, cuff locus valid, deltoid
+    locus valid, inside the region, valid estimate, every number finite, some muscle at its
+    upper bound (a >= 1 - 1e-9); the groups' locus valid (N, G); the instantaneous state (N,):
+    0 unknown, 1 stable, 2 unstable). The
+    row's order is that of ``core._sample_layout``: the glenohumeral YXY angles, omega, alpha,
+    D, the contact force, the cuff's and the deltoid's force and moment, the three loci, the
+    nine scalars (magnitude, anterior and superior angle, margin, residual, three demands,
+    capacity), forces, lengths, the lines' two angles, the lines (3 M), the groups' forces and
+    moments (3 G each) and loci (2 G). The rules are those of ``core._stage_measures``.
+    """
+    N, M = forces.shape
+    G = gf.shape[1]
+    rows_ = np.empty((N, width))
+    flags = np.empty((N, 7), dtype=np.bool_)
+    gvalid = np.empty((N, G), dtype=np.bool_)
+    state = np.empty(N, dtype=np.int64)
+    rg = kf[0]
+    cuff, delt = ki[0], ki[1]
+    for n in range(N):
+        o = rows_[n]
+        R = R_sh[n]
+        # glenohumeral YXY angles (rotations.yxy_rows)
+        theta = math.acos(min(max(R[1, 1], -1.0), 1.0))
+        st = math.sqrt(R[0, 1] * R[0, 1] + R[2, 1] * R[2, 1])
+        if st > kf[10]:
+            o[0], o[1], o[2] = math.atan2(-R[0, 1], -R[2, 1]), theta, math.atan2(-R[1, 0], R[1, 2])
+        else:
+            o[0], o[1], o[2] = math.atan2(R[0, 2] if R[1, 1] >= 0.0 else -R[0, 2], R[0, 0]), theta, 0.0
+        for k in range(3):
+            o[3 + k] = vec[n, 0, k]
+            o[6 + k] = vec[n, 1, k]
+            o[9 + k] = vec[n, 2, k]
+            o[12 + k] = contact[n, k]
+            o[15 + k] = gf[n, cuff, k]
+            o[18 + k] = gm[n, cuff, k]
+            o[21 + k] = gf[n, delt, k]
+            o[24 + k] = gm[n, delt, k]
+        fx, fy, fz = contact[n, 0], contact[n, 1], contact[n, 2]
+        cv, cx, cy, mag = _locus(fx, fy, fz, rg)
+        o[27], o[28] = cx, cy
+        # the groups' loci (their valid flags and coordinates), the cuff's and the deltoid's among them
+        base = 42 + 7 * M + 6 * G
+        for g in range(G):
+            v, x, y, _ = _locus(gf[n, g, 0], gf[n, g, 1], gf[n, g, 2], rg)
+            gvalid[n, g] = v
+            o[base + 2 * g], o[base + 2 * g + 1] = x, y
+        o[29], o[30] = o[base + 2 * cuff], o[base + 2 * cuff + 1]
+        o[31], o[32] = o[base + 2 * delt], o[base + 2 * delt + 1]
+        ap = math.atan2(fx, -fz)
+        si = math.atan2(fy, -fz)
+        margin = kf[5] - ap
+        # inside the stability region (stability.inside_region), its rim included
+        depth = max(-fz, _MIN_FORCE)
+        t_ap = fx / (depth * (kf[1] if fx >= 0.0 else kf[2]))
+        t_si = fy / (depth * (kf[3] if fy >= 0.0 else kf[4]))
+        inside = (t_ap * t_ap + t_si * t_si <= 1.0 + kf[9]) and (fz < 0.0) and cv
+        status = sc[n, 0]
+        valid = (status <= ki[2]) and cv and (-fz >= kf[6])
+        if ki[3] == 1:  # capacity used beyond the threshold, judged even unbalanced
+            unstable = sc[n, 6] > kf[8]
+            judged = valid or unstable
+        else:
+            unstable = (sc[n, 2] == 0.0) if ki[4] == 1 else (margin < kf[7])
+            judged = valid
+        state[n] = (2 if unstable else 1) if judged else 0
+        o[33], o[34], o[35], o[36] = mag, ap, si, margin
+        o[37] = sc[n, 1]
+        o[38], o[39], o[40], o[41] = sc[n, 3], sc[n, 4], sc[n, 5], sc[n, 6]
+        for j in range(M):
+            o[42 + j] = forces[n, j]
+            o[42 + M + j] = length[n, j]
+            o[42 + 2 * M + j] = ap_m[n, j]
+            o[42 + 3 * M + j] = si_m[n, j]
+            o[42 + 4 * M + 3 * j] = dg[n, j, 0]
+            o[43 + 4 * M + 3 * j] = dg[n, j, 1]
+            o[44 + 4 * M + 3 * j] = dg[n, j, 2]
+        b = 42 + 7 * M
+        for g in range(G):
+            for k in range(3):
+                o[b + 3 * g + k] = gf[n, g, k]
+                o[b + 3 * G + 3 * g + k] = gm[n, g, k]
+        finite = True
+        for i in range(width):
+            if not math.isfinite(o[i]):
+                finite = False
+                break
+        flags[n, 0], flags[n, 1], flags[n, 2] = cv, gvalid[n, cuff], gvalid[n, delt]
+        saturated = False
+        for j in range(M):
+            if act[n, j] >= 1.0 - 1e-9:
+                saturated = True
+                break
+        flags[n, 3], flags[n, 4], flags[n, 5], flags[n, 6] = inside, valid, finite, saturated
+    return rows_, flags, gvalid, state

@@ -23,6 +23,7 @@ import numpy as np
 from .anatomy import SCHEMA as ANATOMY_SCHEMA
 from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, anatomy_from_dict, load_anatomy
 from .config import DEFAULT_MODEL_FILE, Settings, load_model_file, preset_file
+from .compiled import kernel_measures, kernel_resultants
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import FlexedArm, flexed_hand_point, force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm, girdle_of
@@ -30,9 +31,8 @@ from .fibres import default_fibres_file, load_fibres
 from .rhythm import rhythm_from_settings
 from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus, solve_in_order, solve_many
 from .rotations import (angular_velocity_from_yxy, axis_rotation, matrix_from_yxy, partial_velocities, yxy_from_matrix,
-                        yxy_matrix_rows, yxy_rates_rows, yxy_rows)
-from .stability import (StabilityMonitor, StabilityState, force_angles, inside_region, locus, monitored,
-                        region_polygon)
+                        SINGULAR_SIN, yxy_matrix_rows, yxy_rates_rows)
+from .stability import RIM_TOLERANCE, StabilityMonitor, StabilityState, monitored, region_polygon
 from .validation import ConfigError, read_yaml
 from .forms import MANY, ONE
 from .vec3 import ARRAY, FLOAT, add, mtm, mtv, mv, rows, sub
@@ -186,15 +186,21 @@ class _Joint(NamedTuple):
 
 
 class _Paths(NamedTuple):
-    """The muscle paths (:meth:`ShoulderModel._stage_paths`), per muscle in the form's kind (:mod:`.forms`)."""
-    length: object  # m
-    wrapped: np.ndarray  # bool
-    mom: object  # r x d per unit force, humerus frame [m] (per muscle, in the form's kind)
-    dg: object  # unit line of action on the humerus, glenoid frame (likewise)
+    """The muscle paths (:meth:`ShoulderModel._stage_paths`, :func:`.compiled.kernel_paths`).
+
+    ``length``, ``wrapped``, ``A`` and ``C`` have the samples' shape (one sample: none); the
+    others a leading sample axis (one sample: 1), as the compiled stages take them.
+    """
+    length: np.ndarray  # (M,) m ((N, M) for a batch)
+    wrapped: np.ndarray  # (M,) bool (likewise)
+    mom: np.ndarray  # (N, M, 3) r x d per unit force, humerus frame [m]
+    dg: np.ndarray  # (N, M, 3) unit line of action on the humerus, glenoid frame
     A: np.ndarray  # (3, M) N m per unit activation, humerus frame ((N, 3, M) for a batch)
     C: np.ndarray  # (3, M) N per unit activation, glenoid frame: the contact force's part d F_max (likewise)
-    ap: object  # anterior angle of each line of action [rad] (:func:`.stability.force_angles`; form's kind)
-    si: object  # superior angle (likewise)
+    ap: np.ndarray  # (N, M) anterior angle of each line of action [rad] (:func:`.stability.force_angles`)
+    si: np.ndarray  # (N, M) superior angle [rad]
+    R_sh: np.ndarray  # (N, 3, 3) R_scapula_humerus
+    R_gh: np.ndarray  # (N, 3, 3) R_glenoid_humerus
 
 
 class _Sharing(NamedTuple):
@@ -210,15 +216,11 @@ class _Sharing(NamedTuple):
 
 
 class _Resultants(NamedTuple):
-    """Forces and resultants, glenoid frame (:meth:`ShoulderModel._stage_resultants`)."""
-    forces: np.ndarray  # (..., M) N
-    group_f: list  # per group, the form's components [N]
-    group_m: list  # per group [N m] about the joint centre
-    contact: tuple  # the contact force, the form's components [N]
-    cuff_f: tuple
-    cuff_m: tuple
-    delt_f: tuple
-    delt_m: tuple
+    """The resultants (:meth:`ShoulderModel._stage_resultants`), with a leading sample axis (one sample: 1)."""
+    forces: np.ndarray  # (N, M) N
+    group_f: np.ndarray  # (N, G, 3) N, glenoid frame
+    group_m: np.ndarray  # (N, G, 3) N m about the joint centre, glenoid frame
+    contact: np.ndarray  # (N, 3) N, glenoid frame: the force of the humerus on the glenoid
 
 
 def _as_slice(idx):
@@ -451,6 +453,16 @@ class ShoulderModel:
         self._g_c = f(self._g_thorax)
         self._pcsa = anatomy.pcsa
         self._insertion_rows = [tuple(i) for i in self._insertions.tolist()]
+        self._group_of_a = np.array(self._group_of, dtype=np.int64)
+        # constants of the measures stage (.compiled.kernel_measures)
+        b = self._bsa
+        self._measure_kf = np.array([anatomy.glenoid.radius, math.tan(b["anterior"]), math.tan(b["posterior"]),
+                                     math.tan(b["superior"]), math.tan(b["inferior"]), b["anterior"],
+                                     self._min_compression, settings.threshold, settings.capacity_threshold,
+                                     RIM_TOLERANCE, SINGULAR_SIN])
+        self._measure_ki = np.array([self._group_cuff, self._group_deltoid, int(SolveStatus.BOUNDED),
+                                     int(settings.stability_measure == "capacity"), int(self._mode == "constrained")],
+                                    dtype=np.int64)
         #: the scapula-frame origins in each form's kind (:mod:`.forms`), by ``form.batch``
         self._origins_of_form = {False: np.ascontiguousarray(self._origins), True: self._origin_c}
         # the elbow: forearm insertions turn about its axis (none without an elbow block)
@@ -873,74 +885,50 @@ class ShoulderModel:
 
     def _stage_resultants(self, f, j: "_Joint", p: "_Paths", s: "_Sharing", f0) -> "_Resultants":
         """The muscle forces F = a F_max [N]; the resultant force and moment (about the joint
-        centre) of each muscle group, glenoid frame; the rotator cuff's and the deltoid's; the
-        contact force f = sum F d + f0 (glenoid frame), the force of the humerus on the glenoid."""
-        forces = s.act * self.max_forces
-        group_f, group_m = f.group_sums(forces, p.dg, p.mom, self._group_of, self._groups)
-        group_m = [mv(j.R_gh, x) for x in group_m]  # glenoid frame
-        gc, gd = self._group_cuff, self._group_deltoid
-        return _Resultants(forces, group_f, group_m, add(f.total(forces, p.dg, group_f), mv(j.R_gh, f0)),
-                           group_f[gc], group_m[gc], group_f[gd], group_m[gd])
+        centre) of each muscle group, glenoid frame; the contact force f = sum F d + f0 (glenoid
+        frame), the force of the humerus on the glenoid (:func:`.compiled.kernel_resultants`)."""
+        return _Resultants(*kernel_resultants(f.lead(s.act), self.max_forces, p.dg, p.mom, p.R_gh, f.vector_rows(f0),
+                                              self._group_of_a, len(self.group_names)))
 
     def _stage_measures(self, f, j: "_Joint", p: "_Paths", s: "_Sharing", r: "_Resultants", w, al, D, q_ht,
                         hl) -> Result:
         """Stability measures (glenoid frame): the loci of the contact force, the rotator cuff,
         the deltoid and each group on the glenoid [m]; the force's anterior and superior angles
-        and the anterior margin [rad]; inside the stability region; a valid estimate; the
-        instantaneous state. Then every number of the sample(s) gathered in one array, checked
-        finite at once, the fields views of it."""
-        m = f.m
-        rg, bsa = self.anatomy.glenoid.radius, self._bsa
-        f_g = r.contact
-        cv, cx, cy, mag = locus(f_g, rg, m)
-        grp_l = [locus(x, rg, m) for x in r.group_f]
-        rv, rx, ry, _ = grp_l[self._group_cuff]
-        dv, dx, dy, _ = grp_l[self._group_deltoid]
-        ap, si = force_angles(f_g, m)
-        m_ap, m_si = p.ap, p.si
-        margin = bsa["anterior"] - ap
-        inside = inside_region(f_g, bsa, m) & cv
-        status = f.col(s.status)
-        # a valid estimate: balanced, and the head pressed into the glenoid (not merely hanging from it)
-        valid = (status <= SolveStatus.BOUNDED) & cv & (-f_g[2] >= self._min_compression)
-        settings = self.settings
-        if settings.stability_measure == "capacity":  # capacity used beyond the threshold, judged even unbalanced
-            unstable = f.col(s.capacity) > settings.capacity_threshold
-            judged = valid | unstable
-        else:
-            # the constrained mode keeps the force inside when possible: infeasibility is the alarm
-            unstable = np.logical_not(f.col(s.feasible)) if self._mode == "constrained" else \
-                margin < settings.threshold
-            judged = valid
-        state = m.where(judged, m.where(unstable, int(StabilityState.UNSTABLE), int(StabilityState.STABLE)),
-                        int(StabilityState.UNKNOWN))
-        gh = yxy_rows(j.R_sh, m)
-        vectors = (gh, w, al, D, f_g, r.cuff_f, r.cuff_m, r.delt_f, r.delt_m, (cx, cy), (rx, ry), (dx, dy))
+        and the anterior margin [rad]; inside the stability region; a valid estimate (balanced,
+        and the head pressed into the glenoid by at least the least compression, not merely
+        hanging from it); the instantaneous state: with the capacity measure, unstable when the
+        capacity used exceeds its threshold (judged even unbalanced); otherwise, in the
+        constrained mode, when the region cannot be reached, and else when the margin is below
+        its threshold; unknown when not judged. Then every number of the sample(s) gathered in
+        one row, checked finite at once, the fields views of it
+        (:func:`.compiled.kernel_measures`)."""
+        rows_, flags, gvalid, state = kernel_measures(
+            f.lead(s.act), r.forces, r.group_f, r.group_m, r.contact, f.scalar_rows(s.status, s.resid, s.feasible, s.demand, s.capacity),
+            f.vector_rows(w, al, D), p.R_sh, p.dg, f.lead(p.length), p.ap, p.si, self._measure_kf, self._measure_ki,
+            self._layout[-1][1])
+        v, (cv, rv, dv, inside, valid, finite, saturated), gvalid, state = f.fields(rows_, self._layout, flags, gvalid,
+                                                                                     state)
+        mag_, ap_, si_, margin_, resid_, _, _, _, cap_ = f.columns(v[12])
         dem = s.demand
-        scalars = (mag, ap, si, margin, s.resid, dem[..., 0], dem[..., 1], dem[..., 2], s.capacity)
-        v, finite = f.gather(self._layout, vectors, scalars, (r.forces, p.length, m_ap, m_si), p.dg, r.group_f,
-                             r.group_m, [(x[1], x[2]) for x in grp_l])
         n_mus, G = len(self.muscle_names), len(self.group_names)
         lead = s.act.shape[:-1]
-        mag_, ap_, si_, margin_, resid_, dem_, dem_c, dem_d, cap_ = map(f.field, scalars)
         forces = v[13]
         return Result(
             humerothoracic=q_ht, glenohumeral=v[0], omega=v[1], alpha=v[2], hand_load_kg=f.field(hl),
             required_moment=v[3], muscle_forces=forces, muscle_stresses=forces / self._pcsa, activations=s.act,
             muscle_lengths=v[14], muscle_wrapped=p.wrapped, muscle_directions=v[17].reshape(lead + (n_mus, 3)),
             muscle_anterior_angles=v[15], muscle_superior_angles=v[16], status=s.status, moment_residual=resid_,
-            saturated=(s.act >= 1.0 - 1e-9).any(axis=-1), qp_solves=s.qp_solves, contact_force=v[4],
+            saturated=saturated, qp_solves=s.qp_solves, contact_force=v[4],
             contact_force_magnitude=mag_, contact_force_bw=mag_ / self._body_weight,
-            contact_locus_valid=f.field(cv), contact_locus=v[9], anterior_angle=ap_, superior_angle=si_,
-            anterior_margin=margin_, inside_region=f.field(inside), rotator_cuff_force=v[5],
-            rotator_cuff_moment=v[6], rotator_cuff_locus_valid=f.field(rv), rotator_cuff_locus=v[10],
-            deltoid_force=v[7], deltoid_moment=v[8], deltoid_locus_valid=f.field(dv), deltoid_locus=v[11],
-            stability_demand=dem_, stability_demand_cuff=dem_c, stability_demand_deltoid=dem_d,
+            contact_locus_valid=cv, contact_locus=v[9], anterior_angle=ap_, superior_angle=si_,
+            anterior_margin=margin_, inside_region=inside, rotator_cuff_force=v[5],
+            rotator_cuff_moment=v[6], rotator_cuff_locus_valid=rv, rotator_cuff_locus=v[10],
+            deltoid_force=v[7], deltoid_moment=v[8], deltoid_locus_valid=dv, deltoid_locus=v[11],
+            stability_demand=dem[..., 0], stability_demand_cuff=dem[..., 1], stability_demand_deltoid=dem[..., 2],
             group_forces=v[18].reshape(lead + (G, 3)), group_moments=v[19].reshape(lead + (G, 3)),
-            group_locus_valid=f.join([x[0] for x in grp_l]),
-            group_locus=v[20].reshape(lead + (G, 2)),
+            group_locus_valid=gvalid, group_locus=v[20].reshape(lead + (G, 2)),
             anterior_capacity=cap_, anterior_capacity_feasible=s.capacity_feasible[()],
-            stability_feasible=s.feasible[()], valid=f.field(valid), state=f.field(state),
+            stability_feasible=s.feasible[()], valid=valid, state=state,
             finite=finite, compute_time=0.0)
 
     def _region_stage(self, st, f, act, status, resid, A, D, C, f0g):

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from .loadsharing import SolveStatus
-from .vec3 import ARRAY, FLOAT, add
+from .vec3 import ARRAY, FLOAT
 from .compiled import kernel_paths
 
 __all__ = ["ONE", "MANY"]
@@ -60,15 +60,14 @@ class _One:
     def paths(R_sh, R_gh, origins_s, insertions, centre, radius, fmax):
         """The muscle paths of the sample (:func:`.compiled.kernel_paths`; ``R_sh``, ``R_gh`` rows,
         ``origins_s`` (scapula frame) and ``insertions`` (humerus frame) (M, 3) arrays or lists of
-        triples): (length (list), wrapped (M,), moments r x d (list of triples), lines of action in
-        the glenoid frame (likewise), A (3, M), C (3, M), the lines' anterior and superior angles
-        (lists))."""
-        length, wrapped, dg, mom, A, C, ap, si = kernel_paths(np.array(R_sh)[None], np.array(R_gh)[None],
-                                                              np.asarray(origins_s, dtype=float)[None],
+        triples): the fields of ``core._Paths``, length (M,), wrapped (M,), moments r x d and lines
+        of action in the glenoid frame (1, M, 3), A (3, M), C (3, M), the lines' anterior and
+        superior angles (1, M), the two rotations (1, 3, 3)."""
+        R, G = np.array(R_sh)[None], np.array(R_gh)[None]
+        length, wrapped, dg, mom, A, C, ap, si = kernel_paths(R, G, np.asarray(origins_s, dtype=float)[None],
                                                               np.asarray(insertions, dtype=float)[None], centre,
                                                               radius, fmax)
-        return (length[0].tolist(), wrapped[0], mom[0].tolist(), dg[0].tolist(), A[0], C[0], ap[0].tolist(),
-                si[0].tolist())
+        return length[0], wrapped[0], mom, dg, A[0], C[0], ap, si, R, G
 
     @staticmethod
     def array(x):
@@ -76,59 +75,42 @@ class _One:
         return np.array(x, dtype=float)
 
     @staticmethod
-    def group_sums(forces, vs, ws, group_of, groups):
-        """sum F_j v_j and sum F_j w_j over each group's muscles: two lists of G triples (floats),
-        in one pass. ``group_of``: the group of each muscle (``groups``, each group's muscles:
-        for :data:`MANY`)."""
-        sv = [[0.0, 0.0, 0.0] for _ in groups]
-        sw = [[0.0, 0.0, 0.0] for _ in groups]
-        for g, f, v, w in zip(group_of, forces.tolist(), vs, ws):
-            a, b = sv[g], sw[g]
-            a[0] += f * v[0]
-            a[1] += f * v[1]
-            a[2] += f * v[2]
-            b[0] += f * w[0]
-            b[1] += f * w[1]
-            b[2] += f * w[2]
-        return [tuple(x) for x in sv], [tuple(x) for x in sw]
-
-    @staticmethod
-    def total(forces, vs, group_vectors):
-        """sum F_j v_j over all muscles: here the sum of the groups' sums (every muscle is in one group)."""
-        t = group_vectors[0]
-        for x in group_vectors[1:]:
-            t = add(t, x)
-        return t
-
-    @staticmethod
-    def gather(layout, vectors, scalars, per_muscle, dirs, group_f, group_m, group_l):
-        """Every number of the sample in one array (one finiteness check); returns (the fields of
-        ``layout`` as views of it, finite). ``vectors``: component tuples; ``scalars``: numbers;
-        ``per_muscle``: lists over the muscles; ``dirs``: triples; the groups' triples and loci."""
-        values = [c for x in vectors for c in x]
-        values.extend(scalars)
-        for x in per_muscle:
-            values.extend(x)
-        for x in dirs:
-            values.extend(x)
-        for x in group_f:
-            values.extend(x)
-        for x in group_m:
-            values.extend(x)
-        for x in group_l:
-            values.extend(x)
-        flat = np.array(values)
-        return [flat[a:b] for a, b in layout], bool(np.isfinite(flat).all())
-
-    @staticmethod
     def field(x):
         """A sample's number as a result field."""
         return x
 
     @staticmethod
-    def col(x):
-        """A value of the samples' shape (``()`` here, ``(N,)`` for :data:`MANY`) as a sample's number."""
-        return x
+    def lead(x):
+        """A per-muscle array of the sample, (M,), with the leading sample axis of the compiled stages: (1, M)."""
+        return x[None]
+
+    @staticmethod
+    def vector_rows(*vs):
+        """Vectors (float triples) as the compiled stages take them: one, (1, 3); several, (1, k, 3)."""
+        return np.array([vs[0]] if len(vs) == 1 else [vs], dtype=float)
+
+    @staticmethod
+    def scalar_rows(*xs):
+        """The sample's load-sharing numbers (status, residual, region feasible, demand (3,),
+        capacity used) as one (1, 7) row."""
+        status, resid, feasible, demand, capacity = xs
+        d0, d1, d2 = demand.tolist()
+        return np.array([[status, resid, feasible, d0, d1, d2, capacity]], dtype=float)
+
+    @staticmethod
+    def fields(rows_, layout, flags, gvalid, state):
+        """The compiled measures of the sample as result fields: the views of ``layout`` into its
+        row, its flags as bools (the last, saturated, as numpy's), the groups' locus flags (G,),
+        the state as an int."""
+        r, fl = rows_[0], flags[0]
+        bools = fl.tolist()
+        bools[-1] = fl[-1]
+        return [r[a:b] for a, b in layout], bools, gvalid[0], int(state[0])
+
+    @staticmethod
+    def columns(x):
+        """The numbers of a field (k,) as k result fields (floats)."""
+        return x.tolist()
 
     @staticmethod
     def nothing_more(lead):
@@ -154,11 +136,6 @@ class _One:
             return act, np.bool_(status <= SolveStatus.BOUNDED), _ZERO3, resid, 0
         a, feasible, demand, resid, solves = solve(st, act, resid, A, D, H[0], h[0])
         return a, np.bool_(feasible), np.array(demand), resid, solves
-
-    @staticmethod
-    def join(flags):
-        """A list over the groups of the samples' numbers as one field, (G,) (or (N, G))."""
-        return np.array(flags)
 
     @staticmethod
     def as_matrix(R):
@@ -191,12 +168,11 @@ class _Many:
     def paths(R_sh, R_gh, origins_s, insertions, centre, radius, fmax):
         """The same for N samples (``R_sh``, ``R_gh`` rows of (N, 1) columns; ``origins_s`` and
         ``insertions`` components of (M,) or (N, M)): length and wrapped (N, M), the moments and
-        lines of action as components of (N, M), A and C (N, 3, M), the angles (N, M)."""
-        length, wrapped, dg, mom, A, C, ap, si = kernel_paths(
-            np.ascontiguousarray(_Many.as_matrix(R_sh)), np.ascontiguousarray(_Many.as_matrix(R_gh)),
-            _points(origins_s), _points(insertions), centre, radius, fmax)
-        return (length, wrapped, (mom[..., 0], mom[..., 1], mom[..., 2]), (dg[..., 0], dg[..., 1], dg[..., 2]), A,
-                C, ap, si)
+        lines of action (N, M, 3), A and C (N, 3, M), the angles (N, M), the rotations (N, 3, 3)."""
+        R, G = np.ascontiguousarray(_Many.as_matrix(R_sh)), np.ascontiguousarray(_Many.as_matrix(R_gh))
+        length, wrapped, dg, mom, A, C, ap, si = kernel_paths(R, G, _points(origins_s), _points(insertions), centre,
+                                                              radius, fmax)
+        return length, wrapped, mom, dg, A, C, ap, si, R, G
 
     @staticmethod
     def array(x):
@@ -204,37 +180,32 @@ class _Many:
         return x if isinstance(x, np.ndarray) else np.hstack(x)
 
     @staticmethod
-    def group_sums(forces, vs, ws, group_of, groups):
-        """The same: lists of G component triples ((N, 1) each); ``groups``: each group's
-        muscle indices."""
-        return ([tuple((forces[:, g] * x[:, g]).sum(axis=1, keepdims=True) for x in vs) for g in groups],
-                [tuple((forces[:, g] * x[:, g]).sum(axis=1, keepdims=True) for x in ws) for g in groups])
-
-    @staticmethod
-    def total(forces, vs, group_vectors):
-        """The same, over the muscles at once."""
-        return tuple((forces * x).sum(axis=1, keepdims=True) for x in vs)
-
-    @staticmethod
-    def gather(layout, vectors, scalars, per_muscle, dirs, group_f, group_m, group_l):
-        n = len(per_muscle[0])
-        cols = [c for x in vectors for c in x]
-        cols.extend(np.broadcast_to(np.reshape(x, (-1, 1)), (n, 1)) for x in scalars)
-        cols.extend(per_muscle)
-        cols.append(np.stack(dirs, -1).reshape(n, -1))
-        for block in (group_f, group_m):
-            cols.append(np.stack([np.hstack(x) for x in block], 1).reshape(n, -1))
-        cols.append(np.stack([np.hstack(x) for x in group_l], 1).reshape(n, -1))
-        flat = np.hstack(cols)
-        return [flat[:, a:b] for a, b in layout], np.isfinite(flat).all(axis=1)
-
-    @staticmethod
     def field(x):
         return x[:, 0] if np.ndim(x) == 2 else x
 
     @staticmethod
-    def col(x):
-        return np.asarray(x)[:, None]
+    def lead(x):
+        return np.ascontiguousarray(x)
+
+    @staticmethod
+    def vector_rows(*vs):
+        """Vectors (components of (N, 1) columns): one, (N, 3); several, (N, k, 3)."""
+        if len(vs) == 1:
+            return np.hstack(vs[0])
+        return np.stack([np.hstack(v) for v in vs], 1)
+
+    @staticmethod
+    def scalar_rows(*xs):
+        status, resid, feasible, demand, capacity = xs
+        return np.column_stack([status, resid, feasible, demand, capacity]).astype(float)
+
+    @staticmethod
+    def fields(rows_, layout, flags, gvalid, state):
+        return [rows_[:, a:b] for a, b in layout], [flags[:, k] for k in range(flags.shape[1])], gvalid, state
+
+    @staticmethod
+    def columns(x):
+        return [x[:, k] for k in range(x.shape[1])]
 
     @staticmethod
     def nothing_more(lead):
@@ -261,10 +232,6 @@ class _Many:
         for i, k in enumerate(todo.tolist()):
             act[k], feasible[k], demand[k], resid[k], extra[k] = solve(st, act[k], resid[k], A[k], D[k], H[i], h[i])
         return act, feasible, demand, resid, extra
-
-    @staticmethod
-    def join(flags):
-        return np.hstack(flags)
 
     @staticmethod
     def as_matrix(R):
