@@ -18,7 +18,7 @@ from numba import njit
 
 from .stability import MIN_FORCE as _MIN_FORCE
 
-__all__ = ["wrap_paths", "kernel_paths", "kernel_resultants", "kernel_measures"]
+__all__ = ["wrap_paths", "kernel_paths", "kernel_resultants", "kernel_measures", "share_exact", "refine_active_set"]
 
 
 @njit(cache=True, nogil=True)
@@ -328,3 +328,230 @@ def kernel_measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_
                 break
         flags[n, 3], flags[n, 4], flags[n, 5], flags[n, 6] = inside, valid, finite, saturated
     return rows_, flags, gvalid, state
+
+
+# -- the paper's load sharing: exact solutions on an active set --------------------------------
+#
+# The float code of loadsharing.LoadSharingSolver (the closed form, the exact solution on an
+# active set with its KKT test, the active-set search), in the same operations and order, so
+# the numbers and the decisions are the same bit for bit. An active set is two boolean masks
+# over the muscles (lower bound, upper bound); index sets are taken in ascending order.
+
+@njit(cache=True, nogil=True)
+def _spd3(m00, m01, m02, m11, m12, m22, x0, x1, x2, singular_det):
+    """Solve the symmetric 3x3 system M x = b by cofactors: (regular, x0, x1, x2)."""
+    a, b_, c, d, e, f = m00, m01, m02, m11, m12, m22
+    c00 = d * f - e * e
+    c01 = c * e - b_ * f
+    c02 = b_ * e - c * d
+    det = a * c00 + b_ * c01 + c * c02
+    scale = (a + d + f) / 3.0
+    if not (det > singular_det * scale * scale * scale) or not math.isfinite(det):
+        return False, 0.0, 0.0, 0.0
+    c11 = a * f - c * c
+    c12 = b_ * c - a * e
+    c22 = a * d - b_ * b_
+    inv = 1.0 / det
+    return (True, (c00 * x0 + c01 * x1 + c02 * x2) * inv, (c01 * x0 + c11 * x1 + c12 * x2) * inv,
+            (c02 * x0 + c12 * x1 + c22 * x2) * inv)
+
+
+@njit(cache=True, nogil=True)
+def _multipliers(A, free, b0, b1, b2, singular_det):
+    """(regular, lambda) of A_free A_free^T lambda = b, the Gram matrix summed in muscle order."""
+    m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+    for j in range(A.shape[1]):
+        if free[j]:
+            x, y, z = A[0, j], A[1, j], A[2, j]
+            m00 += x * x
+            m01 += x * y
+            m02 += x * z
+            m11 += y * y
+            m12 += y * z
+            m22 += z * z
+    return _spd3(m00, m01, m02, m11, m12, m22, b0, b1, b2, singular_det)
+
+
+@njit(cache=True, nogil=True)
+def _residual(A, a, D):
+    """|A a - D| (each row summed in muscle order)."""
+    s = 0.0
+    for k in range(3):
+        e = 0.0
+        for j in range(A.shape[1]):
+            e += A[k, j] * a[j]
+        e = e - D[k]
+        s += e * e
+    return math.sqrt(s)
+
+
+@njit(cache=True, nogil=True)
+def _kkt(A, D, lower, upper, slack, singular_det, out):
+    """The exact optimum on the active set (lower, upper) into ``out``, if it passes the KKT test."""
+    n = A.shape[1]
+    free = np.empty(n, dtype=np.bool_)
+    nfree = 0
+    for j in range(n):
+        free[j] = not (lower[j] or upper[j])
+        if free[j]:
+            nfree += 1
+    if nfree < 3:
+        return False
+    b0, b1, b2 = D[0], D[1], D[2]
+    for j in range(n):
+        if upper[j]:
+            b0 -= A[0, j]
+            b1 -= A[1, j]
+            b2 -= A[2, j]
+    ok, l0, l1, l2 = _multipliers(A, free, b0, b1, b2, singular_det)
+    if not ok:
+        return False
+    for j in range(n):
+        g = l0 * A[0, j] + l1 * A[1, j] + l2 * A[2, j]
+        if free[j]:
+            if g < -slack or g > 1.0 + slack:
+                return False
+            out[j] = min(max(g, 0.0), 1.0)
+        elif lower[j]:
+            if g > slack:
+                return False
+            out[j] = 0.0
+        else:
+            if g < 1.0 - slack:
+                return False
+            out[j] = 1.0
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _column_sum(A, k, idx, count):
+    """sum of A[k, idx[:count]] in order, as NumPy adds the rows of ``A[:, idx].sum(axis=1)``
+    (checked bit for bit in the tests)."""
+    r = A[k, idx[0]]
+    for i in range(1, count):
+        r = r + A[k, idx[i]]
+    return r
+
+
+@njit(cache=True, nogil=True)
+def refine_active_set(A, D, a, tol, max_iter, slack, singular_det):
+    """The exact optimum near ``a`` by a short active-set search (``LoadSharingSolver._refine``):
+    (found, optimum (n,), lower mask, upper mask)."""
+    n = A.shape[1]
+    lower = np.empty(n, dtype=np.bool_)
+    upper = np.empty(n, dtype=np.bool_)
+    for j in range(n):
+        lower[j] = a[j] <= tol
+        upper[j] = a[j] >= 1.0 - tol
+    out = np.zeros(n)
+    free = np.empty(n, dtype=np.bool_)
+    up = np.empty(n, dtype=np.int64)
+    g = np.empty(n)
+    for _ in range(max_iter):
+        # at least three free variables are needed to meet three moment equations: release the
+        # bound variable farthest from its bound (the largest index among equals)
+        while True:
+            nb = 0
+            for j in range(n):
+                if lower[j] or upper[j]:
+                    nb += 1
+            if n - nb >= 3:
+                break
+            best, bj = -np.inf, -1
+            for j in range(n):
+                v = a[j] if lower[j] else (1.0 - a[j] if upper[j] else -np.inf)
+                if (lower[j] or upper[j]) and (v > best or (v == best and j > bj)):
+                    best, bj = v, j
+            lower[bj] = False
+            upper[bj] = False
+        nu = 0
+        for j in range(n):
+            free[j] = not (lower[j] or upper[j])
+            if upper[j]:
+                up[nu] = j
+                nu += 1
+        if nu:
+            b0 = D[0] - _column_sum(A, 0, up, nu)
+            b1 = D[1] - _column_sum(A, 1, up, nu)
+            b2 = D[2] - _column_sum(A, 2, up, nu)
+        else:
+            b0, b1, b2 = D[0], D[1], D[2]
+        ok, l0, l1, l2 = _multipliers(A, free, b0, b1, b2, singular_det)
+        if not ok:
+            return False, out, lower, upper
+        for j in range(n):
+            g[j] = l0 * A[0, j] + l1 * A[1, j] + l2 * A[2, j]
+        worst, move, kind = slack, -1, 0
+        for j in range(n):  # primal feasibility of the free variables
+            if free[j]:
+                if -g[j] > worst:
+                    worst, move, kind = -g[j], j, 1  # onto its lower bound
+                if g[j] - 1.0 > worst:
+                    worst, move, kind = g[j] - 1.0, j, 2  # onto its upper bound
+        for j in range(n):  # sign of the bound multipliers
+            if lower[j] and g[j] > worst:
+                worst, move, kind = g[j], j, 3
+        for j in range(n):
+            if upper[j] and 1.0 - g[j] > worst:
+                worst, move, kind = 1.0 - g[j], j, 4
+        if move < 0:
+            for j in range(n):
+                out[j] = 1.0 if upper[j] else (min(max(g[j], 0.0), 1.0) if free[j] else 0.0)
+            return True, out, lower, upper
+        if kind == 1:
+            lower[move] = True
+        elif kind == 2:
+            upper[move] = True
+        elif kind == 3:
+            lower[move] = False
+        else:
+            upper[move] = False
+    return False, out, lower, upper
+
+
+@njit(cache=True, nogil=True)
+def share_exact(A, D, lower, upper, warm, tol_residual, slack, singular_det):
+    """The paper's load sharing of one sample without a QP solver (``LoadSharingSolver.solve``
+    up to its solver stages): the exact optimum on the warm start's active set (``warm``: the
+    masks ``lower``, ``upper`` hold it), the closed form, the exact optimum on the active set
+    the closed form suggests, the active-set search from there; each accepted only if it passes
+    the KKT test and balances D within ``tol_residual``.
+
+    Returns (code, a (n,), status (0 closed form, 1 bounded), residual, lower, upper). ``code``:
+    1 found, the warm start kept; 2 found, the new warm start in (lower, upper); 0 not found,
+    the warm start kept; 3 not found, the search's active set is the new warm start. Not found,
+    the caller goes on with the QP solvers.
+    """
+    n = A.shape[1]
+    out = np.zeros(n)
+    if warm and _kkt(A, D, lower, upper, slack, singular_det, out):
+        r = _residual(A, out, D)
+        if not r > tol_residual:
+            bounded = False
+            for j in range(n):
+                bounded = bounded or lower[j] or upper[j]
+            return 1, out, 1 if bounded else 0, r, lower, upper
+    everything = np.ones(n, dtype=np.bool_)
+    ok, l0, l1, l2 = _multipliers(A, everything, D[0], D[1], D[2], singular_det)
+    if not ok:
+        return 0, out, 1, 0.0, lower, upper
+    a = np.empty(n)
+    inside = True
+    for j in range(n):
+        a[j] = l0 * A[0, j] + l1 * A[1, j] + l2 * A[2, j]
+        inside = inside and a[j] >= 0.0 and a[j] <= 1.0
+    if inside:
+        return 2, a, 0, _residual(A, a, D), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
+    lo = a < 0.0
+    hi = a > 1.0
+    if _kkt(A, D, lo, hi, slack, singular_det, out):
+        r = _residual(A, out, D)
+        if not r > tol_residual:
+            return 2, out, 1, r, lo, hi
+    found, x, lo2, hi2 = refine_active_set(A, D, a, 1e-7, 12, slack, singular_det)
+    if found:
+        r = _residual(A, x, D)
+        if r <= tol_residual:
+            return 2, x, 1, r, lo2, hi2
+        return 3, x, 1, r, lo2, hi2
+    return 0, out, 1, 0.0, lower, upper

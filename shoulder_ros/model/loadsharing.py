@@ -38,6 +38,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from .compiled import refine_active_set, share_exact
+
 __all__ = ["SolveStatus", "LoadSharingResult", "LoadSharingSolver", "solve_many", "RegionLoadSharing"]
 
 
@@ -102,6 +104,8 @@ class LoadSharingSolver:
         self._qp_setup = (rows, indices, indptr, settings)
         self._qp = None
         self._active = None  # active set (lower, upper) of the last bounded solve
+        # the same as boolean masks, for the compiled exact solutions (.compiled.share_exact)
+        self._lo, self._up = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
         self.osqp_solves = 0  # OSQP solves so far (for benchmarks)
         # best effort (DAQP): box bounds as simple bounds, then the moment rows as ranges
         import daqp  # noqa: PLC0415
@@ -125,7 +129,18 @@ class LoadSharingSolver:
         if value is not None and not (isinstance(value, tuple) and len(value) == 2
                                       and all(isinstance(x, tuple) for x in value)):
             raise ValueError(f"active_set must be None or (lower, upper) tuples of indices, got {value!r}")
-        self._active = value
+        if value is None:
+            self._active = None
+            return
+        lo, up = np.zeros(self.n, dtype=bool), np.zeros(self.n, dtype=bool)
+        lo[list(value[0])] = True
+        up[list(value[1])] = True
+        self._set_active(lo, up)
+
+    def _set_active(self, lower, upper):
+        """The warm start from masks: kept as masks and as ascending index tuples."""
+        self._lo, self._up = lower, upper
+        self._active = (tuple(np.flatnonzero(lower).tolist()), tuple(np.flatnonzero(upper).tolist()))
 
     def reset(self):
         """Forget the warm start: the active set and OSQP's iterates (OSQP stays set up)."""
@@ -147,109 +162,18 @@ class LoadSharingSolver:
         return self._qp
 
     # -- helpers -----------------------------------------------------------------------------
-    @staticmethod
-    def closed_form(A, D):
-        """Eq. 7 in normalised variables (a list), or None when A A^T is (nearly) singular."""
-        Ar = A.tolist() if isinstance(A, np.ndarray) else A
-        n = len(Ar[0])
-        lam = _solve_spd3(_gram(Ar, range(n)), [float(x) for x in D])
-        if lam is None:
+    def _refine(self, A, D, a):
+        """Exact optimum near ``a`` (OSQP's solution): a short active-set search
+        (:func:`.compiled.refine_active_set`: the bounds ``a`` meets or violates within 1e-7
+        start it; each step solves the equality-constrained problem on the free variables
+        exactly and moves the most violating variable into or out of the active set, until the
+        KKT conditions hold). Returns None when no exact optimum is found within 12 steps (the
+        caller keeps OSQP's answer)."""
+        found, x, lo, up = refine_active_set(A, D, a, 1e-7, 12, KKT_SLACK, SINGULAR_DET)
+        if not found:
             return None
-        return _combine(Ar, lam, range(n))
-
-    def _kkt(self, Ar, D, lower, upper):
-        """Exact optimum (a list) for the active set (lower, upper index tuples), if it passes KKT."""
-        n = self.n
-        free = [j for j in range(n) if j not in lower and j not in upper]
-        if len(free) < 3:
-            return None
-        b = list(D)
-        for j in upper:
-            b[0] -= Ar[0][j]
-            b[1] -= Ar[1][j]
-            b[2] -= Ar[2][j]
-        lam = _solve_spd3(_gram(Ar, free), b)
-        if lam is None:
-            return None
-        g = _combine(Ar, lam, range(n))  # stationarity: a_free = g_free
-        slack = KKT_SLACK
-        for j in free:
-            if g[j] < -slack or g[j] > 1.0 + slack:
-                return None
-        for j in lower:
-            if g[j] > slack:
-                return None
-        for j in upper:
-            if g[j] < 1.0 - slack:
-                return None
-        out = [0.0] * n
-        for j in upper:
-            out[j] = 1.0
-        for j in free:
-            out[j] = min(max(g[j], 0.0), 1.0)
-        return out
-
-    def _try_active_set(self, Ar, Dl, lower, upper):
-        """A result for the active set (lower, upper) if its exact solution passes KKT and balances D."""
-        x = self._kkt(Ar, Dl, lower, upper)
-        if x is None:
-            return None
-        r = _resid(Ar, x, Dl)
-        if r > self.tol_residual:
-            return None
-        self._active = (lower, upper)
-        status = SolveStatus.BOUNDED if (lower or upper) else SolveStatus.CLOSED_FORM
-        return LoadSharingResult(np.array(x), status, r, 0)
-
-    def _refine(self, A, D, a, tol=1e-7, max_iter=12):
-        """Exact optimum near ``a`` (OSQP's solution, or the closed form): a short active-set search.
-
-        The bounds ``a`` meets or violates (within ``tol``) start the search; each step solves the
-        equality-constrained problem on the free variables exactly and moves the most violating
-        variable into or out of the active set, until the KKT conditions hold. Returns None when
-        no exact optimum is found within ``max_iter`` steps (the caller keeps OSQP's answer).
-        """
-        Ar = A.tolist()
-        lower = set(int(j) for j in np.flatnonzero(a <= tol))
-        upper = set(int(j) for j in np.flatnonzero(a >= 1.0 - tol))
-        slack = KKT_SLACK
-        for _ in range(max_iter):
-            # at least three free variables are needed to meet three moment equations
-            while self.n - len(lower) - len(upper) < 3:
-                cands = [(a[j], j, lower) for j in lower] + [(1.0 - a[j], j, upper) for j in upper]
-                _, j, which = max(cands)
-                which.discard(j)
-            free = [j for j in range(self.n) if j not in lower and j not in upper]
-            up = sorted(upper)
-            b = D - A[:, up].sum(axis=1) if up else D
-            lam = _solve_spd3(_gram(Ar, free), [float(x) for x in b])
-            if lam is None:
-                return None
-            g = np.array(_combine(Ar, lam, range(self.n)))
-            worst, move = slack, None
-            for j in free:  # primal feasibility of the free variables
-                if -g[j] > worst:
-                    worst, move = -g[j], (j, lower, None)
-                if g[j] - 1.0 > worst:
-                    worst, move = g[j] - 1.0, (j, upper, None)
-            for j in lower:  # sign of the bound multipliers
-                if g[j] > worst:
-                    worst, move = g[j], (j, None, lower)
-            for j in upper:
-                if 1.0 - g[j] > worst:
-                    worst, move = 1.0 - g[j], (j, None, upper)
-            if move is None:
-                out = np.zeros(self.n)
-                out[up] = 1.0
-                out[free] = np.clip(g[free], 0.0, 1.0)
-                self._active = (tuple(sorted(lower)), tuple(up))
-                return out
-            j, into, out_of = move
-            if into is not None:
-                into.add(j)
-            else:
-                out_of.discard(j)
-        return None
+        self._set_active(lo, up)
+        return x
 
     def _solve_balanced(self, A, D, delta=0.0):
         """The bounded QP with OSQP for target D (equality relaxed by ``delta``); returns a or None."""
@@ -293,34 +217,23 @@ class LoadSharingSolver:
         best effort otherwise. ``A`` may be an array or three lists (rows). ``qp_solves``
         counts the QP solver calls (OSQP or DAQP) used for this sample.
         """
-        Ar = A.tolist() if isinstance(A, np.ndarray) else A
-        Dl = [float(x) for x in D]
+        A = np.ascontiguousarray(A, dtype=float)
+        D = np.ascontiguousarray(D, dtype=float)
         tol = self.tol_residual
-        # The previous sample's active set first (a stream's usual case). Its exact solution is
-        # accepted only if it passes the KKT test, so it is the unique optimum; with no bound
-        # active it is the closed form itself.
-        if self._active is not None:
-            found = self._try_active_set(Ar, Dl, *self._active)
-            if found is not None:
-                return found
-        a = self.closed_form(Ar, Dl)
-        if a is not None and min(a) >= 0.0 and max(a) <= 1.0:
-            self._active = ((), ())
-            return LoadSharingResult(np.array(a), SolveStatus.CLOSED_FORM, _resid(Ar, a, Dl), 0)
-        A = np.array(Ar)
-        D = np.array(Dl)
-        if a is not None:
-            found = self._try_active_set(Ar, Dl, tuple(j for j, x in enumerate(a) if x < 0.0),
-                                         tuple(j for j, x in enumerate(a) if x > 1.0))
-            if found is not None:
-                return found
-            # the exact active-set search from the bounds the closed form violates (no QP solver;
-            # KKT-checked, so the unique optimum): what a cold start, e.g. a one-shot solve, needs
-            refined = self._refine(A, D, np.array(a))
-            if refined is not None:
-                r = _resid(Ar, refined.tolist(), Dl)
-                if r <= tol:
-                    return LoadSharingResult(refined, SolveStatus.BOUNDED, r, 0)
+        # The previous sample's active set first (a stream's usual case), then the closed form,
+        # the active set it suggests and the exact search from there (.compiled.share_exact).
+        # Each is accepted only if it passes the KKT test, so it is the unique optimum; with no
+        # bound active it is the closed form itself.
+        code, a, status, r, lo, up = share_exact(A, D, self._lo, self._up, self._active is not None, tol, KKT_SLACK,
+                                                 SINGULAR_DET)
+        if code == 1:
+            return LoadSharingResult(a, SolveStatus(status), r, 0)
+        if code == 2 or code == 3:
+            self._set_active(lo, up)
+        if code == 2:
+            return LoadSharingResult(a, SolveStatus(status), r, 0)
+        Ar = A.tolist()
+        Dl = D.tolist()
         # Feasibility: the least residual over the box (zero when D can be balanced).
         p = self._project(A, D)
         solves = 1
@@ -437,8 +350,8 @@ def solve_in_order(solver: "LoadSharingSolver", A, D, first_window: int = 32):
 
     A stream keeps its active set for most samples (98 % of a varied motion with the default
     muscles): the warm start's exact solution is tried on a window of the following samples at
-    once (:func:`_try_active_set_many`, the arithmetic of :meth:`LoadSharingSolver._try_active_set`
-    in the same order, elementwise), accepted up to the first sample it fails on, which goes
+    once (:func:`_try_active_set_many`, the arithmetic of the warm start's exact solution in
+    :func:`.compiled.share_exact` in the same order, elementwise), accepted up to the first sample it fails on, which goes
     through ``solver.solve``; the window doubles while every sample in it is accepted. Returns
     (a (N, n), status (N,), residual (N,), qp_solves (N,)).
     """
@@ -469,7 +382,7 @@ def solve_in_order(solver: "LoadSharingSolver", A, D, first_window: int = 32):
 
 
 def _try_active_set_many(A, D, lower, upper, tol: float):
-    """:meth:`LoadSharingSolver._try_active_set` of one active set on many samples, A (N, 3, n),
+    """The warm start's exact solution (:func:`.compiled.share_exact`) of one active set on many samples, A (N, 3, n),
     D (N, 3): (accepted (N,), a (N, n), residual (N,)), or None when the set leaves fewer than
     three free variables. The same operations in the same order as the float code, elementwise
     over the samples (the float code's running sums as cumulative sums, which add in the same

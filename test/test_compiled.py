@@ -1,0 +1,55 @@
+"""The compiled kernels (shoulder_ros.model.compiled) against NumPy and an independent QP solver."""
+
+import daqp
+import numpy as np
+import pytest
+
+from shoulder_ros.model.compiled import _column_sum, share_exact
+from shoulder_ros.model.loadsharing import KKT_SLACK, SINGULAR_DET
+
+RNG = np.random.default_rng(11)
+
+
+@pytest.mark.parametrize("k", range(1, 18))
+def test_column_sums_add_as_numpy_does(k):
+    # the active-set search subtracts the saturated columns as the float code did with NumPy
+    for _ in range(200):
+        A = RNG.normal(size=(3, 17)) * 10.0 ** RNG.uniform(-3, 3, size=(3, 17))
+        up = np.sort(RNG.choice(17, k, replace=False)).astype(np.int64)
+        ref = A[:, up].sum(axis=1)
+        got = np.array([_column_sum(A, r, up, k) for r in range(3)])
+        assert np.array_equal(ref, got)
+
+
+def _qp(A, D):
+    """min |a|^2 subject to A a = D, 0 <= a <= 1, with DAQP (a dual active-set method)."""
+    n = A.shape[1]
+    bu = np.r_[np.ones(n), D]
+    bl = np.r_[np.zeros(n), D]
+    sense = np.r_[np.zeros(n), np.full(3, 5)].astype(np.int32)
+    x, _, flag, _ = daqp.solve(np.eye(n), np.zeros(n), A, bu, bl, sense)
+    return x, flag
+
+
+@pytest.mark.parametrize("n", [6, 17])
+def test_exact_load_sharing_is_the_qp_optimum_cold_or_warm(n):
+    found_bounded = 0
+    lo0, up0 = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    for _ in range(300):
+        A = RNG.normal(size=(3, n)) * 20.0
+        D = A @ RNG.uniform(0.0, 1.3, n)  # some bounds active, most problems feasible
+        code, a, status, r, lo, up = share_exact(A, D, lo0, up0, False, 1e-7, KKT_SLACK, SINGULAR_DET)
+        if code != 2:
+            continue
+        x, flag = _qp(A, D)
+        assert flag == 1
+        np.testing.assert_allclose(a, x, atol=1e-8)
+        assert r <= 1e-7 and np.all((a >= 0.0) & (a <= 1.0))
+        assert (status == 1) == bool(lo.any() or up.any())
+        found_bounded += status == 1
+        # warm started from its own active set: the same solution (to rounding: the search and
+        # the warm start subtract the saturated columns in a different order), the warm start kept
+        code2, a2, status2, r2, lo2, up2 = share_exact(A, D, lo, up, True, 1e-7, KKT_SLACK, SINGULAR_DET)
+        assert code2 == 1 and status2 == status and lo2 is lo and up2 is up
+        np.testing.assert_allclose(a2, a, rtol=0, atol=1e-12)
+    assert found_bounded >= 50
