@@ -265,3 +265,22 @@ def test_one_sample_and_batch_factors_agree():
     for i in range(40):
         a, p = f.factors(L[i], R[i])
         assert np.allclose(a, fa[i], rtol=1e-12, atol=1e-15) and np.allclose(p, fp[i], rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("curves", ["millard_2012", "thelen_2003"])
+def test_compiled_factors_equal_the_reference_formulas(curves):
+    # factors() runs compiled; the NumPy formulas of the fibre lengths and the curves are its reference
+    from shoulder_ros.model.rotations import matrix_from_yxy  # noqa: PLC0415
+
+    f = ShoulderModel.from_config(preset="default", stability_demand=False, muscle_force_length=True,
+                                  force_length_curves=curves)._fibres
+    rng = np.random.default_rng(6)
+    R = matrix_from_yxy(rng.uniform(-3.0, 3.0, (60, 3)))
+    L = rng.uniform(0.02, 0.4, (60, 17))
+    fa, fp = f.factors(L, R)
+    l, cos_a = f.normalised_lengths(L, R)
+    a_ref, p_ref = f.curve_values(l)
+    M = f.membership
+    np.testing.assert_allclose(fa, (f.weight * a_ref * cos_a) @ M, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(fp, (f.weight * p_ref * cos_a) @ M, rtol=1e-12, atol=1e-15)
+    assert (fa > 0).any() and (fp > 0).any()

@@ -555,3 +555,121 @@ def share_exact(A, D, lower, upper, warm, tol_residual, slack, singular_det):
             return 2, x, 1, r, lo2, hi2
         return 3, x, 1, r, lo2, hi2
     return 0, out, 1, 0.0, lower, upper
+
+
+# -- the capacity problem: the fibres' force-length factors and the rows written per sample -----
+
+@njit(cache=True, nogil=True)
+def _interp(x, xp, fp, left, right):
+    """np.interp at one point (the same formula: the segment's slope times the offset, plus its start)."""
+    n = xp.shape[0]
+    if x < xp[0]:
+        return left
+    if x > xp[n - 1]:
+        return right
+    if x == xp[n - 1]:
+        return fp[n - 1]
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xp[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
+    y = slope * (x - xp[lo]) + fp[lo]
+    if math.isnan(y):  # as NumPy: an infinite slope times a zero offset
+        y = slope * (x - xp[lo + 1]) + fp[lo + 1]
+        if math.isnan(y) and fp[lo] == fp[lo + 1]:
+            y = fp[lo]
+    return y
+
+
+@njit(cache=True, nogil=True)
+def fibre_factors(lengths, R, G, slack, h2, straight, weight, inv_opt, member, millard, x, a, xp, p, thelen):
+    """(active factor, passive force / maximal force) of every muscle, (N, M) each
+    (:meth:`.fibres.MuscleFibres.factors`).
+
+    ``lengths`` (N, M) path lengths [m]; ``R`` (N, 3, 3) R_scapula_humerus; ``G`` (M + 91, L):
+    each reference line's muscle-tendon length from [lengths, 1, r, r r^T] (r the row-major
+    rotation); per line: tendon slack [m], squared fibre height [m^2], 1 for a line without
+    pennation, force weight, 1 / optimal fibre length; ``member`` (L, M) the lines of each
+    muscle. Millard 2012 curves (``millard``): the tables (x, a) active and (xp, p) passive;
+    Thelen 2003 otherwise, ``thelen`` = (shape factor gamma, k_PE / e0, expm1(k_PE)).
+    """
+    N, M = lengths.shape
+    L = G.shape[1]
+    nf = G.shape[0]
+    feat = np.empty(nf)
+    fa = np.zeros((N, M))
+    fp = np.zeros((N, M))
+    for n in range(N):
+        for j in range(M):
+            feat[j] = lengths[n, j]
+        feat[M] = 1.0
+        for i in range(3):
+            for k in range(3):
+                feat[M + 1 + 3 * i + k] = R[n, i, k]
+        for u in range(9):
+            for v in range(9):
+                feat[M + 10 + 9 * u + v] = feat[M + 1 + u] * feat[M + 1 + v]
+        for r in range(L):
+            s = 0.0
+            for i in range(nf):
+                s += feat[i] * G[i, r]
+            c = max(s - slack[r], 0.0)
+            lm = math.sqrt(c * c + h2[r])
+            st = straight[r]
+            w_cos = weight[r] * (c + st) / (lm + st)
+            l = lm * inv_opt[r]
+            if millard:
+                act = _interp(l, x, a, 0.0, 0.0)
+                pas = _interp(l, xp, p, 0.0, p[p.shape[0] - 1])
+            else:
+                d = l - 1.0
+                act = math.exp(-(d * d) / thelen[0])
+                pas = math.expm1(max(d, 0.0) * thelen[1]) / thelen[2]
+            for j in range(M):
+                if member[r, j] != 0.0:
+                    fa[n, j] += w_cos * act * member[r, j]
+                    fp[n, j] += w_cos * pas * member[r, j]
+    return fa, fp
+
+
+@njit(cache=True, nogil=True)
+def capacity_fill(A, D, C, f0g, fa, fp, rows_, bounds, bounds0, Ac, bu, bl):
+    """Write the sample-dependent rows and bounds of the capacity problem of N samples into
+    ``Ac`` (N, 3 + n + 2, n + 1), ``bu``, ``bl`` (N, ...) (``core.ShoulderModel._capacity_fill``).
+
+    ``A``, ``C`` (N, 3, n), ``D``, ``f0g`` (N, 3); ``fa``, ``fp`` (N, n): the fibres' active
+    factors and passive forces (None: without fibres); ``rows_`` (2, 3), ``bounds`` (3, 2),
+    ``bounds0`` (2,): the anterior-limit and compression rows per body weight. With fibres each
+    column of A and C is scaled by its active factor and the passive forces move to the known
+    side: A a = D - A p, f = C a + (f0 + C p).
+    """
+    N, _, n = A.shape
+    for s in range(N):
+        d0, d1, d2 = D[s, 0], D[s, 1], D[s, 2]
+        g0, g1, g2 = f0g[s, 0], f0g[s, 1], f0g[s, 2]
+        if fa is not None:
+            e0 = e1 = e2 = 0.0
+            h0 = h1 = h2 = 0.0
+            for j in range(n):
+                e0 += A[s, 0, j] * fp[s, j]
+                e1 += A[s, 1, j] * fp[s, j]
+                e2 += A[s, 2, j] * fp[s, j]
+                h0 += C[s, 0, j] * fp[s, j]
+                h1 += C[s, 1, j] * fp[s, j]
+                h2 += C[s, 2, j] * fp[s, j]
+            d0, d1, d2 = d0 - e0, d1 - e1, d2 - e2
+            g0, g1, g2 = g0 + h0, g1 + h1, g2 + h2
+        for j in range(n):
+            k = 1.0 if fa is None else fa[s, j]
+            c0, c1, c2 = C[s, 0, j] * k, C[s, 1, j] * k, C[s, 2, j] * k
+            Ac[s, 0, j], Ac[s, 1, j], Ac[s, 2, j] = A[s, 0, j] * k, A[s, 1, j] * k, A[s, 2, j] * k
+            Ac[s, 3 + n, j] = rows_[0, 0] * c0 + rows_[0, 1] * c1 + rows_[0, 2] * c2
+            Ac[s, 4 + n, j] = rows_[1, 0] * c0 + rows_[1, 1] * c1 + rows_[1, 2] * c2
+        bu[s, n + 1], bu[s, n + 2], bu[s, n + 3] = d0, d1, d2
+        bl[s, n + 1], bl[s, n + 2], bl[s, n + 3] = d0, d1, d2
+        bl[s, 2 * n + 4] = g0 * bounds[0, 0] + g1 * bounds[1, 0] + g2 * bounds[2, 0] + bounds0[0]
+        bl[s, 2 * n + 5] = g0 * bounds[0, 1] + g1 * bounds[1, 1] + g2 * bounds[2, 1] + bounds0[1]

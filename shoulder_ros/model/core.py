@@ -23,7 +23,7 @@ import numpy as np
 from .anatomy import SCHEMA as ANATOMY_SCHEMA
 from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, anatomy_from_dict, load_anatomy
 from .config import DEFAULT_MODEL_FILE, Settings, load_model_file, preset_file
-from .compiled import kernel_measures, kernel_resultants
+from .compiled import capacity_fill, kernel_measures, kernel_resultants
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import FlexedArm, flexed_hand_point, force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm, girdle_of
@@ -1123,20 +1123,15 @@ class ShoulderModel:
     def _capacity_fill(self, Ac, bu, bl, A, D, C, f0g, fibres):
         """Write the sample-dependent rows and bounds of the capacity problem into ``Ac``, ``bu``,
         ``bl``: one sample (A, C (3, n), D, f0g (3,)) or many (a leading sample axis on all,
-        fibres included); the rest of the arrays is the set-up's (:meth:`_capacity_setup`)."""
-        n = A.shape[-1]
-        if fibres is not None:
-            fa, fp = fibres
-            D = D - (A @ fp[..., None])[..., 0]
-            f0g = f0g + (C @ fp[..., None])[..., 0]
-            A, C = A * fa[..., None, :], C * fa[..., None, :]
-        Ac[..., :3, :n] = A
-        # anterior limit: (-t C_z - C_x) a >= f0_x + t f0_z ; compression: -C_z a >= f0_z + min
-        # (per body weight; t = tan of the anterior balance stability angle)
-        Ac[..., 3 + n:5 + n, :n] = self._cap_rows @ C
-        bu[..., n + 1:n + 4] = D
-        bl[..., n + 1:n + 4] = D
-        bl[..., 2 * n + 4:2 * n + 6] = f0g @ self._cap_bounds + self._cap_bounds0
+        fibres included); the rest of the arrays is the set-up's (:meth:`_capacity_setup`).
+        Compiled (:func:`.compiled.capacity_fill`): the anterior limit (-t C_z - C_x) a >=
+        f0_x + t f0_z and the compression -C_z a >= f0_z + min, per body weight (t the tangent
+        of the anterior balance stability angle)."""
+        one = A.ndim == 2
+        lead = (lambda x: x[None]) if one else (lambda x: x)  # noqa: E731
+        fa, fp = (None, None) if fibres is None else (lead(fibres[0]), lead(fibres[1]))
+        capacity_fill(lead(A), lead(D), lead(C), lead(f0g), fa, fp, self._cap_rows, self._cap_bounds, self._cap_bounds0,
+                      lead(Ac), lead(bu), lead(bl))
 
     def _capacity_solve(self, st, Ac, bu, bl) -> float:
         """The capacity used of one filled problem (DAQP): s clipped to [0, CAPACITY_MAX], which is

@@ -54,6 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .compiled import fibre_factors
 from .validation import ConfigError, as_float, quote, read_yaml, require
 
 __all__ = ["FIBRES_SCHEMA", "CURVES", "THELEN_GAMMA", "THELEN_K_PE", "THELEN_E0", "active_force_length",
@@ -172,19 +173,23 @@ class MuscleFibres:
         the glenohumeral rotation (..., 3, 3), for the fitted lines. The active factor is the
         force-weighted mean of ``f_L cos(alpha)`` over the element's lines (1 at the optimal
         length without pennation); the passive force is ``sum w f_PE cos(alpha)`` (a fraction of
-        the element's maximal force ``k PCSA``).
+        the element's maximal force ``k PCSA``). Compiled (:func:`.compiled.fibre_factors`); the
+        same as :meth:`curve_values` of :meth:`normalised_lengths` to rounding (tested).
         """
-        if np.ndim(lengths) == 1:  # one sample: the same expressions with fewer array operations
-            return self._factors_one(lengths, R_scapula_humerus)
-        l, cos_a = self.normalised_lengths(lengths, R_scapula_humerus)
-        fa, fp = self.curve_values(l)
-        act = self.weight * fa * cos_a
-        pas = self.weight * fp * cos_a
-        M = self._constants()["M"]
-        return act @ M, pas @ M
+        k = self._constants()
+        if k["fit"] and R_scapula_humerus is None:
+            raise ValueError("the glenohumeral rotation is needed for the fitted path lengths")
+        L = np.asarray(lengths, dtype=float)
+        flat = np.ascontiguousarray(L.reshape(-1, L.shape[-1]))
+        R = np.zeros((len(flat), 3, 3)) if R_scapula_humerus is None else \
+            np.ascontiguousarray(np.broadcast_to(np.asarray(R_scapula_humerus, dtype=float), L.shape[:-1] + (3, 3))
+                                 ).reshape(-1, 3, 3)
+        fa, fp = fibre_factors(flat, R, k["G"], self.slack, k["h2"], k["straight"], self.weight, k["inv_opt"], k["M"],
+                               self.curves == "millard_2012", k["x"], k["a"], k["x_p"], k["p"], k["thelen"])
+        return fa.reshape(L.shape), fp.reshape(L.shape)
 
     def _constants(self) -> dict:
-        """Constants of the one-sample path of :meth:`factors`, computed once (cached on the instance).
+        """Constants of :meth:`factors` (:func:`.compiled.fibre_factors`), computed once (cached on the instance).
 
         ``G``: one matrix mapping [element lengths, 1, r, r r^T] (r the row-major glenohumeral
         rotation) to every line's muscle-tendon length: the element's length plus the offset for
@@ -201,36 +206,18 @@ class MuscleFibres:
                 G[n:n + 10, r] = self.fit_coef[:10, c]
                 G[n + 10 + _IU[0] * 9 + _IU[1], r] = self.fit_coef[10:, c]
             h = self.optimal * np.sin(self.pennation)
-            k = {"M": self.membership, "G": G, "h2": h * h, "straight": (h == 0.0).astype(float),
-                 "inv_opt": 1.0 / self.optimal, "fit": bool(len(self.fit_lines))}
+            k = {"M": np.ascontiguousarray(self.membership, dtype=float), "G": G, "h2": h * h,
+                 "straight": (h == 0.0).astype(float), "inv_opt": 1.0 / self.optimal, "fit": bool(len(self.fit_lines)),
+                 "thelen": np.array([THELEN_GAMMA, THELEN_K_PE / THELEN_E0, math.expm1(THELEN_K_PE)]),
+                 "x": np.zeros(2), "a": np.zeros(2), "x_p": np.zeros(2), "p": np.zeros(2)}
             if self.curves == "millard_2012":  # the passive curve's last slope, carried far out
                 x, a, p = self.table
                 far = x[-1] + 1e3
+                k["x"], k["a"] = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(a, dtype=float)
                 k["x_p"] = np.r_[x, far]
                 k["p"] = np.r_[p, p[-1] + 1e3 * (p[-1] - p[-2]) / (x[-1] - x[-2])]
             object.__setattr__(self, "_k", k)
         return k
-
-    def _factors_one(self, lengths, R):
-        k = self._constants()
-        if k["fit"] and R is None:
-            raise ValueError("the glenohumeral rotation is needed for the fitted path lengths")
-        r = np.zeros(9) if R is None else np.asarray(R, dtype=float).reshape(9)
-        L = np.concatenate((np.asarray(lengths, dtype=float), (1.0,), r, np.outer(r, r).reshape(81))) @ k["G"]
-        c = np.maximum(L - self.slack, 0.0)
-        lm = np.sqrt(c * c + k["h2"])
-        s = k["straight"]  # lines without pennation: cos(alpha) = 1 exactly ((c + 1) / (c + 1))
-        w_cos = self.weight * (c + s) / (lm + s)
-        l = lm * k["inv_opt"]
-        if self.curves == "millard_2012":
-            x, a, _ = self.table
-            fa, fp = np.interp(l, x, a, left=0.0, right=0.0), np.interp(l, k["x_p"], k["p"], left=0.0)
-        else:
-            d = l - 1.0
-            fa = np.exp(-(d * d) / THELEN_GAMMA)
-            fp = np.expm1(np.maximum(d, 0.0) * (THELEN_K_PE / THELEN_E0)) / math.expm1(THELEN_K_PE)
-        M = k["M"]
-        return (w_cos * fa) @ M, (w_cos * fp) @ M
 
 
 def default_fibres_file() -> Path:
