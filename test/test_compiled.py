@@ -53,3 +53,12 @@ def test_exact_load_sharing_is_the_qp_optimum_cold_or_warm(n):
         assert code2 == 1 and status2 == status and lo2 is lo and up2 is up
         np.testing.assert_allclose(a2, a, rtol=0, atol=1e-12)
     assert found_bounded >= 50
+
+
+@pytest.mark.parametrize("n", [3, 6, 8, 9, 17, 30])
+def test_square_sums_add_as_numpy_does(n):
+    from shoulder_ros.model.compiled import _square_sum  # noqa: PLC0415
+    for _ in range(200):
+        a = RNG.uniform(0.0, 1.0, n) * 10.0 ** RNG.uniform(-4, 0, n)
+        idx = np.sort(RNG.choice(n, RNG.integers(1, n + 1), replace=False)).astype(np.int64)
+        assert _square_sum(a, idx) == (a * a)[idx].sum()

@@ -673,3 +673,85 @@ def capacity_fill(A, D, C, f0g, fa, fp, rows_, bounds, bounds0, Ac, bu, bl):
         bl[s, n + 1], bl[s, n + 2], bl[s, n + 3] = d0, d1, d2
         bl[s, 2 * n + 4] = g0 * bounds[0, 0] + g1 * bounds[1, 0] + g2 * bounds[2, 0] + bounds0[0]
         bl[s, 2 * n + 5] = g0 * bounds[0, 1] + g1 * bounds[1, 1] + g2 * bounds[2, 1] + bounds0[1]
+
+
+# -- the stability region: which samples need its solve, its rows, the demand -----------------
+
+@njit(cache=True, nogil=True)
+def region_rows(act, status, C, f0g, G, tol, bw, bounded):
+    """The samples whose paper solution leaves the region polygon, and their polygon rows
+    (``forms.outside_region``): a sample is solved when balanced (status at most ``bounded``)
+    and its contact force f = C a + f0g [N] outside the polygon G f >= -tol (G (P, 3) face
+    normals, glenoid frame); then H = G C / bw (P, M) and h = -G f0g / bw (P,) (normalised
+    forces, H a >= h). ``act`` (N, M), ``status`` (N,), ``C`` (N, 3, M), ``f0g`` (N, 3).
+
+    Returns (todo (N,) bool, H (N, P, M), h (N, P)); the rows of the other samples are zero.
+    """
+    N, M = act.shape
+    P = G.shape[0]
+    todo = np.zeros(N, dtype=np.bool_)
+    H = np.zeros((N, P, M))
+    h = np.zeros((N, P))
+    for n in range(N):
+        if status[n] > bounded:
+            continue
+        f0, f1, f2 = f0g[n, 0], f0g[n, 1], f0g[n, 2]
+        for j in range(M):
+            a = act[n, j]
+            f0 += C[n, 0, j] * a
+            f1 += C[n, 1, j] * a
+            f2 += C[n, 2, j] * a
+        worst = np.inf
+        for k in range(P):
+            worst = min(worst, G[k, 0] * f0 + G[k, 1] * f1 + G[k, 2] * f2)
+        if worst >= -tol:
+            continue
+        todo[n] = True
+        for k in range(P):
+            for j in range(M):
+                H[n, k, j] = (G[k, 0] * C[n, 0, j] + G[k, 1] * C[n, 1, j] + G[k, 2] * C[n, 2, j]) / bw
+            h[n, k] = -(G[k, 0] * f0g[n, 0] + G[k, 1] * f0g[n, 1] + G[k, 2] * f0g[n, 2]) / bw
+    return todo, H, h
+
+
+@njit(cache=True, nogil=True)
+def _pairwise(v, n):
+    """sum of v[:n] as NumPy adds a 1-D array: in order below eight terms, else eight running
+    sums combined pairwise, then the rest (checked bit for bit in the tests)."""
+    if n < 8:
+        r = -0.0
+        for i in range(n):
+            r += v[i]
+        return r
+    acc = np.empty(8)
+    for j in range(8):
+        acc[j] = v[j]
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            acc[j] += v[i + j]
+        i += 8
+    res = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    while i < n:
+        res += v[i]
+        i += 1
+    return res
+
+
+@njit(cache=True, nogil=True)
+def _square_sum(a, idx):
+    """sum of a[idx]^2 as NumPy's ``(a * a)[idx].sum()``."""
+    v = np.empty(idx.shape[0])
+    for i in range(idx.shape[0]):
+        v[i] = a[idx[i]] * a[idx[i]]
+    return _pairwise(v, idx.shape[0])
+
+
+@njit(cache=True, nogil=True)
+def region_demand(a_region, a_paper, k2, every, cuff, deltoid):
+    """The stability demand of a sample: k^2 (sum a_c^2 - sum a_p^2) over the muscles
+    ``every``, the rotator cuff's and the deltoid's (index arrays) [Pa^2], a_c the region
+    solution and a_p the paper solution; the sums as NumPy adds them."""
+    return (k2 * (_square_sum(a_region, every) - _square_sum(a_paper, every)),
+            k2 * (_square_sum(a_region, cuff) - _square_sum(a_paper, cuff)),
+            k2 * (_square_sum(a_region, deltoid) - _square_sum(a_paper, deltoid)))

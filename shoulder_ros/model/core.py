@@ -23,7 +23,7 @@ import numpy as np
 from .anatomy import SCHEMA as ANATOMY_SCHEMA
 from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, anatomy_from_dict, load_anatomy
 from .config import DEFAULT_MODEL_FILE, Settings, load_model_file, preset_file
-from .compiled import capacity_fill, kernel_measures, kernel_resultants
+from .compiled import capacity_fill, kernel_measures, kernel_resultants, region_demand, region_rows
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import FlexedArm, flexed_hand_point, force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm, girdle_of
@@ -223,14 +223,6 @@ class _Resultants(NamedTuple):
     contact: np.ndarray  # (N, 3) N, glenoid frame: the force of the humerus on the glenoid
 
 
-def _as_slice(idx):
-    """A slice for contiguous indices (same sums as the paper's slices), else the index array."""
-    idx = tuple(int(i) for i in idx)
-    if idx == tuple(range(idx[0], idx[0] + len(idx))):
-        return slice(idx[0], idx[0] + len(idx))
-    return np.array(idx)
-
-
 #: Upper end of the anterior stability capacity used (the index is clipped there).
 CAPACITY_MAX = 10.0
 #: Weight of the forces' squares in the capacity problem (makes it a strictly convex QP; the
@@ -415,8 +407,9 @@ class ShoulderModel:
         self._groups = [np.array(v) for v in self.muscle_groups.values()]
         self._group_cuff = self.group_names.index("rotator_cuff")
         self._group_deltoid = self.group_names.index("deltoid")
-        self._cuff_sl = _as_slice(self.muscle_groups["rotator_cuff"])
-        self._delt_sl = _as_slice(self.muscle_groups["deltoid"])
+        #: the muscles of the stability demand's sums: all, the rotator cuff's, the deltoid's
+        self._demand_idx = tuple(np.array(v, dtype=np.int64) for v in
+                                 (range(n), self.muscle_groups["rotator_cuff"], self.muscle_groups["deltoid"]))
         self._layout = _sample_layout(n, len(self.group_names))
         self._girdle_setup(anatomy, settings)
         self.max_forces = anatomy.max_forces
@@ -944,8 +937,9 @@ class ShoulderModel:
         """
         if st.record is not None:
             st.record.region.append((f, *(np.copy(x) for x in (act, status, resid, A, D, C, f0g))))
-        todo, H, h = f.outside_region(act, status, C, f0g, self._G, self._tol_feasible * self._body_weight,
-                                      self._body_weight)
+        todo, H, h = f.outside_region(region_rows(f.lead(act), f.lead(np.asarray(status)), f.lead(C), f.lead(f0g),
+                                                  self._G, self._tol_feasible * self._body_weight, self._body_weight,
+                                                  int(SolveStatus.BOUNDED)))
         return f.solve_each(self._region_solve, st, todo, act, status, resid, A, D, H, h)
 
     def _region_solve(self, st, act, resid, A, D, H, h):
@@ -968,11 +962,7 @@ class ShoulderModel:
         else:
             chosen = cons
         if cons is not None and cons.a is not None:
-            k2 = self.anatomy.max_stress ** 2
-            sq_c, sq_p = cons.a * cons.a, act * act
-            cu, de = self._cuff_sl, self._delt_sl
-            demand = (float(k2 * (sq_c.sum() - sq_p.sum())), float(k2 * (sq_c[cu].sum() - sq_p[cu].sum())),
-                      float(k2 * (sq_c[de].sum() - sq_p[de].sum())))
+            demand = region_demand(cons.a, act, self.anatomy.max_stress ** 2, *self._demand_idx)
             feasible = cons.feasible
         else:
             demand, feasible = (0.0, 0.0, 0.0), chosen is not None and chosen.feasible

@@ -118,14 +118,11 @@ class _One:
         return np.True_, _ZERO3, 0.0, np.True_
 
     @staticmethod
-    def outside_region(act, status, C, f0g, G, tol, bw):
-        """The samples to solve for the stability region, and their polygon rows: (indices,
-        H (k, P, M), h (k, P)). A sample is solved when balanced (status at most BOUNDED) and
-        its contact force f = C a + f0g outside the polygon G f >= -tol; then H = G C / bw and
-        h = -G f0g / bw (normalised forces, H a >= h)."""
-        if status > SolveStatus.BOUNDED or (G @ (C @ act + f0g)).min() >= -tol:
-            return (), None, None
-        return (0,), ((G @ C) / bw)[None], (-(G @ f0g) / bw)[None]
+    def outside_region(rows_):
+        """The samples to solve for the stability region and their polygon rows, from
+        :func:`.compiled.region_rows` of the sample: (indices, H (k, P, M), h (k, P)); k is 0 or 1."""
+        todo, H, h = rows_
+        return ((0,), H, h) if todo[0] else ((), None, None)
 
     @staticmethod
     def solve_each(solve, st, todo, act, status, resid, A, D, H, h):
@@ -212,14 +209,10 @@ class _Many:
         return np.ones(lead, dtype=bool), np.zeros(lead + (3,)), np.zeros(lead), np.ones(lead, dtype=bool)
 
     @staticmethod
-    def outside_region(act, status, C, f0g, G, tol, bw):
-        """The same for each sample, with elementwise products and sums."""
-        f_paper = (C * act[:, None, :]).sum(axis=-1) + f0g
-        outside = (f_paper[:, None, :] * G).sum(axis=-1).min(axis=-1) < -tol
-        todo = np.flatnonzero(outside & (status <= SolveStatus.BOUNDED))
-        H = np.einsum("kj,njm->nkm", G, C[todo]) / bw
-        h = -(f0g[todo] @ G.T) / bw
-        return todo, H, h
+    def outside_region(rows_):
+        todo, H, h = rows_
+        idx = np.flatnonzero(todo)
+        return idx, H[idx], h[idx]
 
     @staticmethod
     def solve_each(solve, st, todo, act, status, resid, A, D, H, h):
