@@ -781,7 +781,7 @@ class ShoulderModel:
             w, a = zero_phase_rates(t, R, self.settings.cutoff_hz, w_meas)
         else:
             dif = RotationDifferentiator.from_settings(self.settings)
-            Rl, tl = R.tolist(), t.tolist()
+            Rl, tl = [tuple(map(tuple, r)) for r in R.tolist()], t.tolist()
             wl = [None] * len(tl) if w_meas is None else w_meas.tolist()
             rates = [dif.update_rows(tk, Rk, wk) for tk, Rk, wk in zip(tl, Rl, wl)]
             w = np.array([r[0] for r in rates])

@@ -32,16 +32,38 @@ import math
 
 import numpy as np
 
+from numba import njit
+
 from .rotations import exp_rows, log_map, log_rows
-from .vec3 import mm, mmt, rows, scale
+from .vec3 import mm, mmt, rows
 
 __all__ = ["RotationDifferentiator", "zero_phase_rates", "tracker_gains"]
 
 
+@njit(cache=True, nogil=True)
 def tracker_gains(cutoff_hz: float, dt: float):
     """Gains (g_pos, g_vel, g_acc) of the critically damped alpha-beta-gamma tracker."""
     th = math.exp(-2.0 * math.pi * cutoff_hz * dt)
     return 1.0 - th**3, 1.5 * (1.0 - th) ** 2 * (1.0 + th), 0.5 * (1.0 - th) ** 3
+
+
+#: the matrix products of :mod:`.vec3`, compiled for the tracker's step (the same functions)
+_mm = njit(cache=True, nogil=True)(mm)
+_mmt = njit(cache=True, nogil=True)(mmt)
+
+
+@njit(cache=True, nogil=True)
+def _track(R, R_prev, w, a, dt, cutoff_hz):
+    """One step of the tracker (compiled): predict the orientation with the rates, measure the
+    innovation e = log(R R_pred^T) (thorax frame), correct. Returns (orientation, omega, alpha)."""
+    g1, g2, g3 = tracker_gains(cutoff_hz, dt)
+    hdt2 = 0.5 * dt * dt
+    R_pred = _mm(exp_rows((w[0] * dt + a[0] * hdt2, w[1] * dt + a[1] * hdt2, w[2] * dt + a[2] * hdt2)), R_prev)
+    e = log_rows(_mmt(R, R_pred))  # innovation, thorax frame
+    R_new = _mm(exp_rows((e[0] * g1, e[1] * g1, e[2] * g1)), R_pred)
+    kv, ka = g2 / dt, 2.0 * g3 / (dt * dt)
+    w_new = (w[0] + a[0] * dt + kv * e[0], w[1] + a[1] * dt + kv * e[1], w[2] + a[2] * dt + kv * e[2])
+    return R_new, w_new, (a[0] + ka * e[0], a[1] + ka * e[1], a[2] + ka * e[2])
 
 
 class RotationDifferentiator:
@@ -98,6 +120,8 @@ class RotationDifferentiator:
 
     def update_rows(self, t: float, R, omega_measured=None):
         """:meth:`update` with ``R`` as rows of floats; returns two 3-tuples of floats."""
+        if type(R) is not tuple:  # rows as lists (the compiled step takes tuples)
+            R = tuple(tuple(float(x) for x in r) for r in R)
         if self._t is not None:
             dt = t - self._t
             if not dt > 0.0:
@@ -114,14 +138,7 @@ class RotationDifferentiator:
         dt = t - self._t
         w, a = self._w, self._a
         if omega_measured is None:
-            g1, g2, g3 = tracker_gains(self.cutoff_hz, dt)
-            hdt2 = 0.5 * dt * dt
-            R_pred = mm(exp_rows((w[0] * dt + a[0] * hdt2, w[1] * dt + a[1] * hdt2, w[2] * dt + a[2] * hdt2)), self._R)
-            e = log_rows(mmt(R, R_pred))  # innovation, thorax frame
-            self._R = mm(exp_rows(scale(e, g1)), R_pred)
-            kv, ka = g2 / dt, 2.0 * g3 / (dt * dt)
-            self._w = (w[0] + a[0] * dt + kv * e[0], w[1] + a[1] * dt + kv * e[1], w[2] + a[2] * dt + kv * e[2])
-            self._a = (a[0] + ka * e[0], a[1] + ka * e[1], a[2] + ka * e[2])
+            self._R, self._w, self._a = _track(R, self._R, w, a, dt, self.cutoff_hz)
             out_w = self._w
         else:
             th = math.exp(-2.0 * math.pi * self.cutoff_hz * dt)

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "rot_x",
@@ -319,8 +320,11 @@ def rows_times_rot_x(R, a, m):
     return tuple((R[i][0], R[i][1] * c + R[i][2] * s, R[i][2] * c - R[i][1] * s) for i in range(3))
 
 
+@njit(cache=True, nogil=True)
 def exp_rows(w):
-    """Rotation matrix (rows of floats) of the rotation vector ``w`` (3 floats) [rad]."""
+    """Rotation matrix (rows of floats) of the rotation vector ``w`` (3 floats) [rad].
+
+    Compiled (numba), so that compiled code (the rate estimator's step) calls it too."""
     x, y, z = w
     th2 = x * x + y * y + z * z
     if th2 < 1e-8:  # Taylor series below 1e-4 rad keep full double precision
@@ -336,10 +340,12 @@ def exp_rows(w):
             (-a * y + b * x * z, a * x + b * y * z, 1.0 + b * (z * z - th2)))
 
 
+@njit(cache=True, nogil=True)
 def log_rows(R):
     """Rotation vector (3 floats, angle in [0, pi]) of a rotation matrix given as rows of floats.
 
-    Through the unit quaternion (Shepperd's method): accurate near 0 and near pi.
+    Through the unit quaternion (Shepperd's method): accurate near 0 and near pi. Compiled
+    (numba), as :func:`exp_rows`.
     """
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
     tr = r00 + r11 + r22
