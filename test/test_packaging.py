@@ -18,7 +18,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 
 EXEC_DEPENDS = {
     'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'visualization_msgs', 'diagnostic_msgs',
-    'std_srvs', 'rosgraph_msgs', 'shoulder_msgs', 'python3-numpy', 'python3-scipy',
+    'std_srvs', 'rosgraph_msgs', 'shoulder_msgs', 'python3-numpy', 'python3-numba', 'python3-scipy',
     'python3-yaml', 'python3-matplotlib', 'python3-tqdm', 'launch', 'launch_ros', 'ros2launch',
 }
 CONSOLE_SCRIPTS = {
