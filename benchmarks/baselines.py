@@ -51,6 +51,9 @@ def bench_slsqp(n: int = 2000, rate_hz: float = 1000.0) -> dict:
 
     t, q = varied_motion(max(n, 2), rate_hz, seed=2)
     core = bench_core(len(t), rate_hz, motion=(t, q), preset="paper", stability_demand=False)
+    # the default preset (every line, the 3-D rhythm, the constrained load sharing, the capacity
+    # measure) on the same samples: the second per-sample target is stated against it
+    core_default = bench_core(len(t), rate_hz, motion=(t, q))
     model = ShoulderModel.from_config(preset="paper", stability_demand=False)
     stream = StabilityStream(model)
     ref = [o.result for o in (stream.process(s, DEFAULT_JOINT_NAMES, qk.tolist()) for s, qk in zip(stamps_ns(t), q))]
@@ -85,6 +88,7 @@ def bench_slsqp(n: int = 2000, rate_hz: float = 1000.0) -> dict:
             diffs.append(float(np.abs(F - np.asarray(r.muscle_forces)).max()))
     d = np.asarray(diffs)
     return {"samples": len(t), "per_sample": percentiles(times), "core": core["compute"],
+            "core_process": core["process"], "core_default_process": core_default["process"],
             "unbalanced_or_failed": failures, "compared": compared,
             "max_force_difference_N": float(d.max()) if d.size else float("nan"),
             "median_force_difference_N": float(np.median(d)) if d.size else float("nan")}
@@ -267,6 +271,9 @@ def ratios(res: dict) -> dict:
     if s:
         out["slsqp_over_core"] = s["per_sample"]["mean"] / s["core"]["mean"]
         out["slsqp_over_core_median"] = s["per_sample"]["median"] / s["core"]["median"]
+        if "core_process" in s:  # per-sample cost through the stream over one SLSQP solve (medians)
+            out["stream_paper_no_demand_over_slsqp"] = s["core_process"]["median"] / s["per_sample"]["median"]
+            out["stream_default_over_slsqp"] = s["core_default_process"]["median"] / s["per_sample"]["median"]
     o = res.get("opensim")
     if o and "skipped" not in o:
         for name, v in o["variants"].items():
@@ -285,6 +292,12 @@ def report_lines(results: dict) -> list[str]:
                    f"{us(s['core']['mean'])}; forces differ by at most {s['max_force_difference_N']:.2e} N "
                    f"(median {s['median_force_difference_N']:.1e} N) over {s['compared']} balanced samples; "
                    f"{s['unbalanced_or_failed']} SLSQP solves failed or left the moment unbalanced")
+        if "core_process" in s:
+            sl = s["per_sample"]["median"]
+            out.append(f"[slsqp] through StabilityStream.process, same samples, medians: paper load sharing without "
+                       f"the stability demand {us(s['core_process']['median'])} = "
+                       f"{s['core_process']['median'] / sl:.3f}x one SLSQP solve; default preset "
+                       f"{us(s['core_default_process']['median'])} = {s['core_default_process']['median'] / sl:.3f}x")
     op = results.get("opensim")
     if op:
         if "skipped" in op:

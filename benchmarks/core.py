@@ -41,7 +41,9 @@ def bench_core(n: int = 20000, rate_hz: float = 1000.0, *, motion=None, **settin
 
     ``process``: the time of ``StabilityStream.process`` per sample (input checks, rate
     estimation, kinematics, wrapping, dynamics, load sharing, stability, bookkeeping);
-    ``compute``: the stream's own compute time (the same without the input checks).
+    ``compute``: the stream's own compute time (the same without the input checks). Both are
+    timed on a stream as the node runs it; the shares and the replays come from a second pass
+    over the same samples with the solver state recording (not timed).
     ``load_sharing``: the paper's load-sharing solves alone, the same sequence of problems
     replayed on a new solver state (same warm starts); ``region``: the extra solves of the mode and
     the stability demand alone, replayed likewise. ``shares``: how each sample's paper load
@@ -50,32 +52,37 @@ def bench_core(n: int = 20000, rate_hz: float = 1000.0, *, motion=None, **settin
     (paper solve, mode or stability demand). ``motion``: (t, q), default :func:`varied_motion`.
     """
     model = ShoulderModel.from_config(**settings)
-    stream = StabilityStream(model)
     t, q = varied_motion(n, rate_hz) if motion is None else motion
     n = len(t)
     names = list(DEFAULT_JOINT_NAMES)
     stamps = stamps_ns(t)
     rows = np.asarray(q, dtype=float).tolist()
-    # the stream's solver state records its load-sharing problems (SolverState.start_recording)
-    solver_state = stream.solver_state
-    record = solver_state.start_recording()
+    # timed: the stream as the node runs it
+    stream = StabilityStream(model)
     process = np.empty(n)
     compute = np.empty(n)
+    for k in range(n):
+        t0 = time.perf_counter()
+        out = stream.process(stamps[k], names, rows[k])
+        process[k] = time.perf_counter() - t0
+        compute[k] = float(out.result.compute_time) if hasattr(out, "result") else np.nan
+    # not timed: the same samples through a second stream whose solver state records its
+    # load-sharing problems (SolverState.start_recording), for the shares and the replays
+    stream = StabilityStream(model)
+    solver_state = stream.solver_state
+    record = solver_state.start_recording()
     status = np.empty(n, dtype=np.int64)
     qp_any = np.zeros(n, dtype=bool)
     qp_paper = np.zeros(n, dtype=bool)
     rejected = 0
     for k in range(n):
         before = len(record.load_sharing)
-        t0 = time.perf_counter()
         out = stream.process(stamps[k], names, rows[k])
-        process[k] = time.perf_counter() - t0
         if not hasattr(out, "result"):
             rejected += 1
             process[k] = compute[k] = np.nan
             status[k] = -1
             continue
-        compute[k] = float(out.result.compute_time)
         status[k] = int(out.result.status)
         qp_any[k] = int(out.result.qp_solves) > 0
         qp_paper[k] = len(record.load_sharing) > before and record.load_sharing[-1][2] > 0

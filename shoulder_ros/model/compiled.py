@@ -18,7 +18,8 @@ from numba import njit
 
 from .stability import MIN_FORCE as _MIN_FORCE
 
-__all__ = ["wrap_paths", "kernel_paths", "kernel_resultants", "kernel_measures", "share_exact", "refine_active_set"]
+__all__ = ["wrap_paths", "kernel_paths", "kernel_results", "share_exact", "refine_active_set", "fibre_factors",
+           "capacity_fill", "region_rows", "region_demand"]
 
 
 @njit(cache=True, nogil=True)
@@ -162,7 +163,7 @@ def kernel_paths(R_sh, R_gh, origins, insertions, centre, radius, fmax):
 
 
 @njit(cache=True, nogil=True)
-def kernel_resultants(act, fmax, dg, mom, R_gh, f0, group_of, n_groups):
+def _resultants(act, fmax, dg, mom, R_gh, f0, group_of, n_groups):
     """The resultants stage for N samples: muscle forces F = a F_max [N] (N, M); each group's
     resultant force sum F dg (glenoid frame) and moment about the joint centre R_gh sum F mom
     (glenoid frame) (N, G, 3) [N, N m]; the contact force, the sum of the groups' forces plus
@@ -220,11 +221,11 @@ def _locus(fx, fy, fz, radius):
 
 
 @njit(cache=True, nogil=True)
-def kernel_measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_m, kf, ki, width):
+def _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_m, kf, ki, width):
     """The stability measures of N samples and every number of each gathered in one row.
 
     Inputs: ``act`` (N, M) the activations F / F_max; ``forces`` (N, M), ``gf``, ``gm`` (N, G, 3), ``contact`` (N, 3) from
-    :func:`kernel_resultants`; ``sc`` (N, 7): solve status, moment residual [N m], region
+    :func:`_resultants`; ``sc`` (N, 7): solve status, moment residual [N m], region
     feasible (0/1), the three demands [Pa^2], capacity used; ``vec`` (N, 3, 3): omega, alpha
     (humerus frame) and the required moment D; ``R_sh`` (N, 3, 3); ``dg``, ``length``, ``ap_m``,
     ``si_m`` from :func:`kernel_paths`. ``kf``: glenoid radius [m], tan of the anterior,
@@ -242,7 +243,7 @@ def kernel_measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_
     D, the contact force, the cuff's and the deltoid's force and moment, the three loci, the
     nine scalars (magnitude, anterior and superior angle, margin, residual, three demands,
     capacity), forces, lengths, the lines' two angles, the lines (3 M), the groups' forces and
-    moments (3 G each) and loci (2 G). The rules are those of ``core._stage_measures``.
+    moments (3 G each) and loci (2 G). The rules are those of ``core.ShoulderModel._stage_results``.
     """
     N, M = forces.shape
     G = gf.shape[1]
@@ -328,6 +329,16 @@ def kernel_measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_
                 break
         flags[n, 3], flags[n, 4], flags[n, 5], flags[n, 6] = inside, valid, finite, saturated
     return rows_, flags, gvalid, state
+
+
+@njit(cache=True, nogil=True)
+def kernel_results(act, vec, sc, dg, mom, R_sh, R_gh, length, ap_m, si_m, fmax, group_of, n_groups, kf, ki, width):
+    """The resultants and measures stages of N samples in one call: :func:`_resultants` (the
+    forces, the groups' resultants and the contact force, from the activations ``act`` and the
+    joint force f0 = ``vec[:, 3]``, humerus frame), then :func:`_measures` (with omega, alpha
+    and D = ``vec[:, :3]``). Returns what :func:`_measures` returns."""
+    forces, gf, gm, contact = _resultants(act, fmax, dg, mom, R_gh, vec[:, 3], group_of, n_groups)
+    return _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_m, kf, ki, width)
 
 
 # -- the paper's load sharing: exact solutions on an active set --------------------------------

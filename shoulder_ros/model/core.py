@@ -23,7 +23,7 @@ import numpy as np
 from .anatomy import SCHEMA as ANATOMY_SCHEMA
 from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, anatomy_from_dict, load_anatomy
 from .config import DEFAULT_MODEL_FILE, Settings, load_model_file, preset_file
-from .compiled import capacity_fill, kernel_measures, kernel_resultants, region_demand, region_rows
+from .compiled import capacity_fill, kernel_results, region_demand, region_rows
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import FlexedArm, flexed_hand_point, force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm, girdle_of
@@ -215,14 +215,6 @@ class _Sharing(NamedTuple):
     capacity_feasible: np.ndarray  # bool
 
 
-class _Resultants(NamedTuple):
-    """The resultants (:meth:`ShoulderModel._stage_resultants`), with a leading sample axis (one sample: 1)."""
-    forces: np.ndarray  # (N, M) N
-    group_f: np.ndarray  # (N, G, 3) N, glenoid frame
-    group_m: np.ndarray  # (N, G, 3) N m about the joint centre, glenoid frame
-    contact: np.ndarray  # (N, 3) N, glenoid frame: the force of the humerus on the glenoid
-
-
 #: Upper end of the anterior stability capacity used (the index is clipped there).
 CAPACITY_MAX = 10.0
 #: Weight of the forces' squares in the capacity problem (makes it a strictly convex QP; the
@@ -411,6 +403,7 @@ class ShoulderModel:
         self._demand_idx = tuple(np.array(v, dtype=np.int64) for v in
                                  (range(n), self.muscle_groups["rotator_cuff"], self.muscle_groups["deltoid"]))
         self._layout = _sample_layout(n, len(self.group_names))
+        self._slices = tuple(slice(a, b) for a, b in self._layout)
         self._girdle_setup(anatomy, settings)
         self.max_forces = anatomy.max_forces
         self._origins = anatomy.origins
@@ -436,6 +429,7 @@ class ShoulderModel:
         self._mode = settings.load_sharing_mode
         self._needs_region = self._mode != "paper" or settings.stability_demand
         self.default_external_point = anatomy.arm.hand_point.copy()
+        self._default_point_rows = tuple(float(x) for x in self.default_external_point)
         # constants of the kernel, in component form (see .vec3)
         f = lambda v: tuple(float(x) for x in v)  # noqa: E731
         self._R_sg_rows = rows(self._R_sg, False)
@@ -723,11 +717,11 @@ class ShoulderModel:
         t0 = time.perf_counter()
         st = _call_state(self) if solver_state is None else solver_state
         ef = None if elbow_flexion is None else _elbow(elbow_flexion)
-        R = rows(R_thorax_humerus, False)
+        R = R_thorax_humerus if type(R_thorax_humerus) is tuple else rows(R_thorax_humerus, False)
         if external_point is None:
-            p = self.default_external_point if not ef else self._elbow_rows(st, ef)[1]
+            p = self._default_point_rows if not ef else self._elbow_rows(st, ef)[1]
         else:
-            p = external_point
+            p = tuple(float(x) for x in external_point)
         return self._solve_rows(st, solver_state is None, t0, R, mtv(R, tuple(omega_thorax)),
                                 mtv(R, tuple(alpha_thorax)), angles, float(hand_load_kg), external_force,
                                 external_moment, p, ef)
@@ -738,7 +732,7 @@ class ShoulderModel:
         res = self._kernel(st, ONE, R, None, w, a, np.asarray(angles, float), hl,
                            None if F is None else tuple(float(x) for x in F),
                            None if M is None else tuple(float(x) for x in M),
-                           tuple(float(x) for x in p), ef)
+                           p if type(p) is tuple else tuple(float(x) for x in p), ef)
         if own_state:
             _release_state(self, st)
         res.compute_time = np.float64(time.perf_counter() - t0)
@@ -824,8 +818,7 @@ class ShoulderModel:
         paths = self._stage_paths(st, f, joint, ef)
         D, f0 = self._stage_dynamics(st, f, R_th, w, al, hl, F_e, M_e, p_e, ef)
         share = self._stage_load_sharing(st, f, joint, paths, D, f0)
-        res = self._stage_resultants(f, joint, paths, share, f0)
-        return self._stage_measures(f, joint, paths, share, res, w, al, D, q_ht, hl)
+        return self._stage_results(f, joint, paths, share, f0, w, al, D, q_ht, hl)
 
     def _stage_girdle(self, f, R_th, R_ts) -> "_Joint":
         """Kinematics: R_thorax_scapula (the rhythm's, or the tracked one) and R_thorax_clavicle
@@ -876,30 +869,29 @@ class ShoulderModel:
                 qps = qps + extra
         return _Sharing(act, status, resid, qps, feas, demand, capacity, cap_feas)
 
-    def _stage_resultants(self, f, j: "_Joint", p: "_Paths", s: "_Sharing", f0) -> "_Resultants":
-        """The muscle forces F = a F_max [N]; the resultant force and moment (about the joint
-        centre) of each muscle group, glenoid frame; the contact force f = sum F d + f0 (glenoid
-        frame), the force of the humerus on the glenoid (:func:`.compiled.kernel_resultants`)."""
-        return _Resultants(*kernel_resultants(f.lead(s.act), self.max_forces, p.dg, p.mom, p.R_gh, f.vector_rows(f0),
-                                              self._group_of_a, len(self.group_names)))
+    def _stage_results(self, f, j: "_Joint", p: "_Paths", s: "_Sharing", f0, w, al, D, q_ht, hl) -> Result:
+        """The resultants, then the stability measures, in one compiled call
+        (:func:`.compiled.kernel_results`).
 
-    def _stage_measures(self, f, j: "_Joint", p: "_Paths", s: "_Sharing", r: "_Resultants", w, al, D, q_ht,
-                        hl) -> Result:
-        """Stability measures (glenoid frame): the loci of the contact force, the rotator cuff,
-        the deltoid and each group on the glenoid [m]; the force's anterior and superior angles
-        and the anterior margin [rad]; inside the stability region; a valid estimate (balanced,
-        and the head pressed into the glenoid by at least the least compression, not merely
-        hanging from it); the instantaneous state: with the capacity measure, unstable when the
-        capacity used exceeds its threshold (judged even unbalanced); otherwise, in the
-        constrained mode, when the region cannot be reached, and else when the margin is below
-        its threshold; unknown when not judged. Then every number of the sample(s) gathered in
-        one row, checked finite at once, the fields views of it
-        (:func:`.compiled.kernel_measures`)."""
-        rows_, flags, gvalid, state = kernel_measures(
-            f.lead(s.act), r.forces, r.group_f, r.group_m, r.contact, f.scalar_rows(s.status, s.resid, s.feasible, s.demand, s.capacity),
-            f.vector_rows(w, al, D), p.R_sh, p.dg, f.lead(p.length), p.ap, p.si, self._measure_kf, self._measure_ki,
-            self._layout[-1][1])
-        v, (cv, rv, dv, inside, valid, finite, saturated), gvalid, state = f.fields(rows_, self._layout, flags, gvalid,
+        Resultants: the muscle forces F = a F_max [N]; the resultant force and moment (about the
+        joint centre) of each muscle group, glenoid frame; the contact force f = sum F d + f0
+        (glenoid frame), the force of the humerus on the glenoid.
+
+        Measures (glenoid frame): the loci of the contact force, the rotator cuff, the deltoid
+        and each group on the glenoid [m]; the force's anterior and superior angles and the
+        anterior margin [rad]; inside the stability region; a valid estimate (balanced, and the
+        head pressed into the glenoid by at least the least compression, not merely hanging from
+        it); the instantaneous state: with the capacity measure, unstable when the capacity used
+        exceeds its threshold (judged even unbalanced); otherwise, in the constrained mode, when
+        the region cannot be reached, and else when the margin is below its threshold; unknown
+        when not judged. Then every number of the sample(s) gathered in one row, checked finite
+        at once, the fields views of it.
+        """
+        rows_, flags, gvalid, state = kernel_results(
+            f.lead(s.act), f.vector_rows(w, al, D, f0), f.scalar_rows(s.status, s.resid, s.feasible, s.demand, s.capacity),
+            p.dg, p.mom, p.R_sh, p.R_gh, f.lead(p.length), p.ap, p.si, self.max_forces, self._group_of_a,
+            len(self.group_names), self._measure_kf, self._measure_ki, self._layout[-1][1])
+        v, (cv, rv, dv, inside, valid, finite, saturated), gvalid, state = f.fields(rows_, self._slices, flags, gvalid,
                                                                                      state)
         mag_, ap_, si_, margin_, resid_, _, _, _, cap_ = f.columns(v[12])
         dem = s.demand

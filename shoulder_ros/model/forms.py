@@ -98,14 +98,14 @@ class _One:
         return np.array([[status, resid, feasible, d0, d1, d2, capacity]], dtype=float)
 
     @staticmethod
-    def fields(rows_, layout, flags, gvalid, state):
-        """The compiled measures of the sample as result fields: the views of ``layout`` into its
+    def fields(rows_, slices, flags, gvalid, state):
+        """The compiled measures of the sample as result fields: the views of ``slices`` into its
         row, its flags as bools (the last, saturated, as numpy's), the groups' locus flags (G,),
         the state as an int."""
         r, fl = rows_[0], flags[0]
         bools = fl.tolist()
         bools[-1] = fl[-1]
-        return [r[a:b] for a, b in layout], bools, gvalid[0], int(state[0])
+        return [r[x] for x in slices], bools, gvalid[0], int(state[0])
 
     @staticmethod
     def columns(x):
@@ -197,8 +197,8 @@ class _Many:
         return np.column_stack([status, resid, feasible, demand, capacity]).astype(float)
 
     @staticmethod
-    def fields(rows_, layout, flags, gvalid, state):
-        return [rows_[:, a:b] for a, b in layout], [flags[:, k] for k in range(flags.shape[1])], gvalid, state
+    def fields(rows_, slices, flags, gvalid, state):
+        return [rows_[:, x] for x in slices], [flags[:, k] for k in range(flags.shape[1])], gvalid, state
 
     @staticmethod
     def columns(x):
