@@ -313,7 +313,7 @@ def report_lines(results: dict) -> list[str]:
     r = results.get("ratios")
     if r:
         out.append("[ratios] baseline time per sample / core time per sample, same run: "
-                   + ", ".join(f"{k} {v:.0f}x" for k, v in r.items()))
+                   + ", ".join(f"{k} {v:.3g}x" for k, v in r.items()))
     return out
 
 

@@ -62,3 +62,33 @@ def test_square_sums_add_as_numpy_does(n):
         a = RNG.uniform(0.0, 1.0, n) * 10.0 ** RNG.uniform(-4, 0, n)
         idx = np.sort(RNG.choice(n, RNG.integers(1, n + 1), replace=False)).astype(np.int64)
         assert _square_sum(a, idx) == (a * a)[idx].sum()
+
+
+def test_the_constrained_search_finds_the_qp_optimum_or_hands_over():
+    # the exact active-set search of the constrained load sharing against DAQP on the same
+    # problems: min |a|^2, A a = D, H a >= h, 0 <= a <= 1; warm started from the last solution
+    from shoulder_ros.model.compiled import region_exact  # noqa: PLC0415
+    from shoulder_ros.model.loadsharing import REGION_SEARCH_STEPS  # noqa: PLC0415
+    n, P = 17, 8
+    lo, up, fa = np.zeros(n, bool), np.zeros(n, bool), np.zeros(P, bool)
+    found = compared = 0
+    for _ in range(400):
+        A = RNG.normal(size=(3, n)) * 20.0
+        H = RNG.normal(size=(P, n))
+        a0 = RNG.uniform(0.0, 1.0, n)
+        D = A @ a0
+        h = H @ a0 - RNG.uniform(0.0, 0.5, P)  # a0 is feasible: the problem is
+        ok, a, lo2, up2, fa2 = region_exact(A, D, H, h, lo, up, fa, 1e-9, KKT_SLACK, REGION_SEARCH_STEPS)
+        bu = np.r_[np.ones(n), D, np.full(P, 1e30)]
+        bl = np.r_[np.zeros(n), D, h]
+        sense = np.r_[np.zeros(n), np.full(3, 5), np.zeros(P)].astype(np.int32)
+        x, _, flag, _ = daqp.solve(np.eye(n), np.zeros(n), np.vstack([A, H]), bu, bl, sense)
+        assert flag == 1
+        if ok:
+            found += 1
+            np.testing.assert_allclose(a, x, atol=1e-7)
+            assert np.abs(A @ a - D).max() < 1e-9 and (H @ a - h).min() > -1e-9
+            assert a.min() >= 0.0 and a.max() <= 1.0
+            lo, up, fa = lo2, up2, fa2
+        compared += 1
+    assert found >= 0.8 * compared

@@ -71,7 +71,7 @@ def _serve(conn, parameters: dict):
                 return
             inputs, warm = item
             if warm is not None:  # the warm start the chunks solved before by the parent left
-                solver_state.solver.active_set = warm
+                solver_state.warm_start = warm
             t0 = time.perf_counter()
             try:
                 res = solve_inputs(model, inputs, solver_state)
@@ -134,7 +134,7 @@ class SolverProcess:
         return self._ready
 
     def submit(self, inputs: dict, warm=None):
-        """A chunk's inputs; ``warm``: the load-sharing warm start (active set) to solve it from,
+        """A chunk's inputs; ``warm``: the load-sharing warm start (``SolverState.warm_start``) to solve it from,
         when chunks before it were solved elsewhere (None: the one the process's chunks left)."""
         if self.pending:
             raise RuntimeError("receive the chunk in the solver process before submitting the next")

@@ -683,7 +683,7 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
                     before = inflight.popleft() if inflight else None
                     solved = solver.receive(should_stop) if before is not None and before.ticket else None
                     if ticket:  # the first one from the warm start of the chunks solved here
-                        solver.submit(inputs, None if handed_over else stream.solver_state.solver.active_set)
+                        solver.submit(inputs, None if handed_over else stream.solver_state.warm_start)
                         handed_over = True
                         summary.chunks_elsewhere += 1
                     inflight.append(entry)

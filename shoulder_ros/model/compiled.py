@@ -766,3 +766,146 @@ def region_demand(a_region, a_paper, k2, every, cuff, deltoid):
     return (k2 * (_square_sum(a_region, every) - _square_sum(a_paper, every)),
             k2 * (_square_sum(a_region, cuff) - _square_sum(a_paper, cuff)),
             k2 * (_square_sum(a_region, deltoid) - _square_sum(a_paper, deltoid)))
+
+
+# -- the constrained load sharing: exact solutions on an active set ----------------------------
+
+@njit(cache=True, nogil=True)
+def _cholesky_solve(M, b, k):
+    """Solve the symmetric positive definite M[:k, :k] x = b[:k] (Cholesky); (ok, x)."""
+    L = np.zeros((k, k))
+    scale = 0.0
+    for i in range(k):
+        scale = max(scale, M[i, i])
+    for i in range(k):
+        for j in range(i + 1):
+            s = M[i, j]
+            for t in range(j):
+                s -= L[i, t] * L[j, t]
+            if i == j:
+                if not s > 1e-13 * scale:
+                    return False, b[:k].copy()
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    y = np.empty(k)
+    for i in range(k):
+        s = b[i]
+        for t in range(i):
+            s -= L[i, t] * y[t]
+        y[i] = s / L[i, i]
+    x = np.empty(k)
+    for i in range(k - 1, -1, -1):
+        s = y[i]
+        for t in range(i + 1, k):
+            s -= L[t, i] * x[t]
+        x[i] = s / L[i, i]
+    return True, x
+
+
+@njit(cache=True, nogil=True)
+def region_exact(A, D, H, h, lower, upper, faces, tol, slack, max_iter):
+    """The constrained load sharing of one sample without a QP solver: min |a|^2 subject to
+    A a = D, H a >= h and 0 <= a <= 1, by an active-set search from the working set (``lower``,
+    ``upper``: bound masks; ``faces``: the polygon rows held with equality), usually the
+    previous sample's.
+
+    Each step solves the equality-constrained problem on the free variables exactly (the
+    minimum-norm solution of [A; H_faces] a = [D; h_faces] with the bound variables fixed) and
+    moves the worst violation into or out of the working set: a free variable beyond a bound,
+    a bound variable whose multiplier has the wrong sign, a polygon row violated by more than
+    ``tol``, a held row with a negative multiplier. It stops when the KKT conditions hold, so
+    the answer is the unique optimum, or after ``max_iter`` steps (not found: the caller uses
+    the QP solver). Returns (found, a (n,), lower, upper, faces).
+    """
+    n = A.shape[1]
+    P = H.shape[0]
+    lo, up, fa = lower.copy(), upper.copy(), faces.copy()
+    a = np.zeros(n)
+    E = np.empty((3 + P, n))
+    e = np.empty(3 + P)
+    rows_ = np.empty(3 + P, dtype=np.int64)
+    M = np.empty((3 + P, 3 + P))
+    for _ in range(max_iter):
+        # the equality rows: the balance, then the held faces
+        k = 0
+        for r in range(3):
+            for j in range(n):
+                E[k, j] = A[r, j]
+            e[k] = D[r]
+            rows_[k] = -1
+            k += 1
+        for r in range(P):
+            if fa[r]:
+                for j in range(n):
+                    E[k, j] = H[r, j]
+                e[k] = h[r]
+                rows_[k] = r
+                k += 1
+        nfree = 0
+        for j in range(n):
+            if not (lo[j] or up[j]):
+                nfree += 1
+        if nfree < k:
+            return False, a, lo, up, fa
+        for i in range(k):  # move the fixed variables (at their upper bound) to the right side
+            for j in range(n):
+                if up[j]:
+                    e[i] -= E[i, j]
+        for i in range(k):
+            for m in range(i + 1):
+                s = 0.0
+                for j in range(n):
+                    if not (lo[j] or up[j]):
+                        s += E[i, j] * E[m, j]
+                M[i, m] = s
+                M[m, i] = s
+        ok, nu = _cholesky_solve(M, e, k)
+        if not ok:
+            return False, a, lo, up, fa
+        worst, kind, which = slack, 0, -1
+        for j in range(n):
+            g = 0.0
+            for i in range(k):
+                g += E[i, j] * nu[i]
+            if lo[j]:
+                a[j] = 0.0
+                if g > worst:
+                    worst, kind, which = g, 1, j  # free it
+            elif up[j]:
+                a[j] = 1.0
+                if 1.0 - g > worst:
+                    worst, kind, which = 1.0 - g, 2, j
+            else:
+                a[j] = g
+                if -g > worst:
+                    worst, kind, which = -g, 3, j  # onto its lower bound
+                if g - 1.0 > worst:
+                    worst, kind, which = g - 1.0, 4, j
+        for i in range(3, k):  # a held face pulls (its multiplier is negative): release it
+            if -nu[i] > worst:
+                worst, kind, which = -nu[i], 5, rows_[i]
+        for r in range(P):  # a face not held and violated
+            if not fa[r]:
+                s = -h[r]
+                for j in range(n):
+                    s += H[r, j] * min(max(a[j], 0.0), 1.0)
+                if -s > tol and -s > worst:
+                    worst, kind, which = -s, 6, r
+        if kind == 0:
+            for j in range(n):
+                a[j] = min(max(a[j], 0.0), 1.0)
+            return True, a, lo, up, fa
+        if kind == 1:
+            lo[which] = False
+        elif kind == 2:
+            up[which] = False
+        elif kind == 3:
+            lo[which] = True
+        elif kind == 4:
+            up[which] = True
+        elif kind == 5:
+            fa[which] = False
+        else:
+            fa[which] = True
+    return False, a, lo, up, fa

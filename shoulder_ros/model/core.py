@@ -318,8 +318,21 @@ class SolverState:
         alone (the last hand load and elbow angle), the same whoever computed them.
         """
         self.solver.reset()
+        self.region.reset()
         self.in_order = False
         self.record = None
+
+    @property
+    def warm_start(self):
+        """The load sharing's warm starts, which change no result, only how fast it is found:
+        (the paper solve's active set, the constrained problem's working set). Assigning one
+        saved earlier makes the next solves start from it (a stream's snapshot and restore, a
+        solver process taking over)."""
+        return self.solver.active_set, self.region.working_set
+
+    @warm_start.setter
+    def warm_start(self, value):
+        self.solver.active_set, self.region.working_set = value
 
     @property
     def osqp_solves(self) -> int:

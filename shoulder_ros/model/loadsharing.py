@@ -38,7 +38,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .compiled import refine_active_set, share_exact
+from .compiled import refine_active_set, region_exact, share_exact
 
 __all__ = ["SolveStatus", "LoadSharingResult", "LoadSharingSolver", "solve_many", "RegionLoadSharing"]
 
@@ -66,6 +66,8 @@ _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 KKT_SLACK = 1e-9
 #: a 3x3 Gram matrix counts as singular below this determinant relative to its mean diagonal cubed
 SINGULAR_DET = 1e-12
+#: steps of the constrained problem's exact active-set search before DAQP takes over
+REGION_SEARCH_STEPS = 40
 
 
 def _dense_csc(blocks_rows: int, cols: int):
@@ -547,6 +549,27 @@ class RegionLoadSharing:
         self._c_bl = np.r_[np.zeros(n), np.zeros(3), np.zeros(k)]
         self._c_sense = np.r_[np.zeros(n), np.full(3, 5), np.zeros(k)].astype(np.int32)
         self._pen = {}
+        # the constrained problem's working set (bounds at 0, at 1, polygon faces held) of the
+        # last solve, where the exact search (.compiled.region_exact) starts
+        self._lo, self._up, self._faces = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(k, dtype=bool)
+
+    @property
+    def working_set(self):
+        """The constrained problem's working set of the last solve, where the next exact search
+        starts: (lower, upper, faces) boolean masks (copies)."""
+        return self._lo.copy(), self._up.copy(), self._faces.copy()
+
+    @working_set.setter
+    def working_set(self, value):
+        lo, up, fa = (np.array(x, dtype=bool) for x in value)
+        if lo.shape != (self.n,) or up.shape != (self.n,) or fa.shape != (self.k,):
+            raise ValueError(f"working_set must be masks of shapes ({self.n},), ({self.n},), ({self.k},)")
+        self._lo, self._up, self._faces = lo, up, fa
+
+    def reset(self):
+        """Forget the working set (the next search starts from nothing held)."""
+        self._lo, self._up, self._faces = (np.zeros(self.n, dtype=bool), np.zeros(self.n, dtype=bool),
+                                           np.zeros(self.k, dtype=bool))
 
     def _penalty_problem(self, w):
         """Arrays of the penalty QP for weight ``w`` (built on first use)."""
@@ -565,6 +588,16 @@ class RegionLoadSharing:
         return bool(np.all(H @ a - h >= -self.tol_feasible))
 
     def constrained(self, A, D, H, h) -> RegionResult:
+        """Least squared activations balancing D (``A a = D``) with the force inside the polygon
+        (``H a >= h``), within the bounds: first the exact active-set search from the last
+        working set (:func:`.compiled.region_exact`, KKT-checked, so the unique optimum, no QP
+        solver), else DAQP then the exact solution on its active set (:func:`_polish`); when
+        infeasible, the penalty solution with a large weight (``feasible`` False)."""
+        found, a, lo, up, fa = region_exact(A, D, H, h, self._lo, self._up, self._faces, self.tol_feasible, KKT_SLACK,
+                                            REGION_SEARCH_STEPS)
+        if found:
+            self._lo, self._up, self._faces = lo, up, fa
+            return RegionResult(a, True, 0)
         n = self.n
         self._c_A[:3] = A
         self._c_A[3:] = H
@@ -573,7 +606,10 @@ class RegionLoadSharing:
         self._c_bl[n + 3:] = h
         x, _, flag, _ = self._daqp.solve(self._c_H, self._c_f, self._c_A, self._c_bu, self._c_bl, self._c_sense)
         if flag == 1 and np.all(np.isfinite(x)):
-            return RegionResult(_polish(A, D, H, h, np.clip(x, 0.0, 1.0), self.tol_feasible), True, 1)
+            a = _polish(A, D, H, h, np.clip(x, 0.0, 1.0), self.tol_feasible)
+            # the next search starts from this solution's working set
+            self._lo, self._up, self._faces = a <= 1e-9, a >= 1.0 - 1e-9, H @ a - h <= 1e-9
+            return RegionResult(a, True, 1)
         a, solves = self._penalty(A, D, H, h, self.w_infeasible)
         return RegionResult(a, False, 1 + solves)
 

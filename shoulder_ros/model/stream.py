@@ -349,16 +349,16 @@ class StreamSnapshot:
     (:meth:`StabilityStream.snapshot`); restored by :meth:`StabilityStream.restore` of that stream.
 
     Opaque: a deep copy of the stream's state fields (:attr:`StabilityStream.STATE_FIELDS`), the
-    stream's :class:`~.core.SolverState` object and the active set of its load-sharing warm start.
+    stream's :class:`~.core.SolverState` object and its load-sharing warm start (``SolverState.warm_start``).
     """
 
-    __slots__ = ("_stream", "_state", "_solver_state", "_active_set")
+    __slots__ = ("_stream", "_state", "_solver_state", "_warm_start")
 
-    def __init__(self, stream, state, solver_state, active_set):
+    def __init__(self, stream, state, solver_state, warm_start):
         self._stream = stream
         self._state = state
         self._solver_state = solver_state
-        self._active_set = active_set
+        self._warm_start = warm_start
 
 
 class StabilityStream:
@@ -394,7 +394,7 @@ class StabilityStream:
     #: The attributes that change as samples and auxiliary inputs arrive, and those the run-time
     #: setters change (``set_default_hand_load``, ``set_aux_timeout``, ``set_wrench_point``; the
     #: threshold lives in the monitor): what :meth:`snapshot` copies. The others are fixed at
-    #: construction; the solver state is kept by reference with its warm start's active set.
+    #: construction; the solver state is kept by reference with its load-sharing warm start.
     STATE_FIELDS = ("_dif", "_monitor", "_hand", "_wrench", "stats", "_last_ns", "_seen_ns", "_epoch_ns", "_gaps",
                     "_back_run", "_back_last", "last_input_monotonic",
                     "default_hand_load_kg", "aux_timeout_ns", "wrench_point", "_point_is_hand")
@@ -547,13 +547,13 @@ class StabilityStream:
         not changed; a snapshot can be restored any number of times.
         """
         state = _copy_state({k: getattr(self, k) for k in self.STATE_FIELDS})
-        return StreamSnapshot(self, state, self._solver_state, self._solver_state.solver.active_set)
+        return StreamSnapshot(self, state, self._solver_state, self._solver_state.warm_start)
 
     def restore(self, snap: StreamSnapshot):
         """Put back the state :meth:`snapshot` saved (of this stream only: ValueError otherwise).
 
         The solver state object of the snapshot becomes the stream's again (a :meth:`reset` since
-        replaced it) with the warm start's saved active set; its caches are values of their keys
+        replaced it) with the saved load-sharing warm start; its caches are values of their keys
         and need no restoring, and OSQP's iterates are not saved (they change no result).
         """
         if not isinstance(snap, StreamSnapshot):
@@ -563,7 +563,7 @@ class StabilityStream:
         for k, v in _copy_state(snap._state).items():
             setattr(self, k, v)
         self._solver_state = snap._solver_state
-        self._solver_state.solver.active_set = snap._active_set
+        self._solver_state.warm_start = snap._warm_start
 
     # -- auxiliary inputs ---------------------------------------------------------------------
     def add_hand_load(self, stamp_ns: int, kg: float) -> Rejection | None:
