@@ -67,7 +67,7 @@ def test_square_sums_add_as_numpy_does(n):
 def test_the_constrained_search_finds_the_qp_optimum_or_hands_over():
     # the exact active-set search of the constrained load sharing against DAQP on the same
     # problems: min |a|^2, A a = D, H a >= h, 0 <= a <= 1; warm started from the last solution
-    from shoulder_ros.model.compiled import region_exact  # noqa: PLC0415
+    from shoulder_ros.model.compiled import exact_qp  # noqa: PLC0415
     from shoulder_ros.model.loadsharing import REGION_SEARCH_STEPS  # noqa: PLC0415
     n, P = 17, 8
     lo, up, fa = np.zeros(n, bool), np.zeros(n, bool), np.zeros(P, bool)
@@ -78,7 +78,8 @@ def test_the_constrained_search_finds_the_qp_optimum_or_hands_over():
         a0 = RNG.uniform(0.0, 1.0, n)
         D = A @ a0
         h = H @ a0 - RNG.uniform(0.0, 0.5, P)  # a0 is feasible: the problem is
-        ok, a, lo2, up2, fa2 = region_exact(A, D, H, h, lo, up, fa, 1e-9, KKT_SLACK, REGION_SEARCH_STEPS)
+        ok, a, lo2, up2, fa2 = exact_qp(A, D, H, h, np.zeros(n), np.ones(n), np.ones(n), lo, up, fa, 1e-9, KKT_SLACK,
+                                        REGION_SEARCH_STEPS)
         bu = np.r_[np.ones(n), D, np.full(P, 1e30)]
         bl = np.r_[np.zeros(n), D, h]
         sense = np.r_[np.zeros(n), np.full(3, 5), np.zeros(P)].astype(np.int32)

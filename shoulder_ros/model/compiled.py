@@ -804,42 +804,42 @@ def _cholesky_solve(M, b, k):
 
 
 @njit(cache=True, nogil=True)
-def region_exact(A, D, H, h, lower, upper, faces, tol, slack, max_iter):
-    """The constrained load sharing of one sample without a QP solver: min |a|^2 subject to
-    A a = D, H a >= h and 0 <= a <= 1, by an active-set search from the working set (``lower``,
-    ``upper``: bound masks; ``faces``: the polygon rows held with equality), usually the
-    previous sample's.
+def exact_qp(E, e0, G, g0, lb, ub, winv, lower, upper, faces, tol, slack, max_iter):
+    """A small strictly convex QP without a QP solver: min sum x_i^2 / (2 winv_i) subject to
+    E x = e0, G x >= g0 and lb <= x <= ub, by an active-set search from the working set
+    (``lower``, ``upper``: the variables at a bound; ``faces``: the rows of G held with
+    equality), usually the previous sample's.
 
-    Each step solves the equality-constrained problem on the free variables exactly (the
-    minimum-norm solution of [A; H_faces] a = [D; h_faces] with the bound variables fixed) and
-    moves the worst violation into or out of the working set: a free variable beyond a bound,
-    a bound variable whose multiplier has the wrong sign, a polygon row violated by more than
-    ``tol``, a held row with a negative multiplier. It stops when the KKT conditions hold, so
-    the answer is the unique optimum, or after ``max_iter`` steps (not found: the caller uses
-    the QP solver). Returns (found, a (n,), lower, upper, faces).
+    Each step solves the equality-constrained problem on the free variables exactly
+    (x_free = W^-1 E_k^T nu, E_k the rows of E and the held rows of G, the bound variables
+    fixed) and moves the worst violation into or out of the working set: a free variable
+    beyond a bound, a bound variable whose multiplier has the wrong sign, a row of G violated
+    by more than ``tol``, a held row with a negative multiplier. It stops when the KKT
+    conditions hold, so the answer is the unique optimum, or after ``max_iter`` steps (not
+    found: the caller uses a QP solver). Returns (found, x, lower, upper, faces).
     """
-    n = A.shape[1]
-    P = H.shape[0]
+    n = E.shape[1]
+    q = E.shape[0]
+    P = G.shape[0]
     lo, up, fa = lower.copy(), upper.copy(), faces.copy()
-    a = np.zeros(n)
-    E = np.empty((3 + P, n))
-    e = np.empty(3 + P)
-    rows_ = np.empty(3 + P, dtype=np.int64)
-    M = np.empty((3 + P, 3 + P))
+    x = np.zeros(n)
+    K = np.empty((q + P, n))
+    e = np.empty(q + P)
+    rows_ = np.empty(q + P, dtype=np.int64)
+    M = np.empty((q + P, q + P))
     for _ in range(max_iter):
-        # the equality rows: the balance, then the held faces
         k = 0
-        for r in range(3):
+        for r in range(q):
             for j in range(n):
-                E[k, j] = A[r, j]
-            e[k] = D[r]
+                K[k, j] = E[r, j]
+            e[k] = e0[r]
             rows_[k] = -1
             k += 1
         for r in range(P):
             if fa[r]:
                 for j in range(n):
-                    E[k, j] = H[r, j]
-                e[k] = h[r]
+                    K[k, j] = G[r, j]
+                e[k] = g0[r]
                 rows_[k] = r
                 k += 1
         nfree = 0
@@ -847,55 +847,58 @@ def region_exact(A, D, H, h, lower, upper, faces, tol, slack, max_iter):
             if not (lo[j] or up[j]):
                 nfree += 1
         if nfree < k:
-            return False, a, lo, up, fa
-        for i in range(k):  # move the fixed variables (at their upper bound) to the right side
+            return False, x, lo, up, fa
+        for i in range(k):  # the fixed variables to the right side
             for j in range(n):
-                if up[j]:
-                    e[i] -= E[i, j]
+                if lo[j] and lb[j] != 0.0:
+                    e[i] -= K[i, j] * lb[j]
+                elif up[j]:
+                    e[i] -= K[i, j] * ub[j]
         for i in range(k):
             for m in range(i + 1):
-                s = 0.0
+                t = 0.0
                 for j in range(n):
                     if not (lo[j] or up[j]):
-                        s += E[i, j] * E[m, j]
-                M[i, m] = s
-                M[m, i] = s
+                        t += K[i, j] * K[m, j] * winv[j]
+                M[i, m] = t
+                M[m, i] = t
         ok, nu = _cholesky_solve(M, e, k)
         if not ok:
-            return False, a, lo, up, fa
+            return False, x, lo, up, fa
         worst, kind, which = slack, 0, -1
         for j in range(n):
             g = 0.0
             for i in range(k):
-                g += E[i, j] * nu[i]
+                g += K[i, j] * nu[i]
+            g *= winv[j]  # the value the variable would take if free
             if lo[j]:
-                a[j] = 0.0
-                if g > worst:
-                    worst, kind, which = g, 1, j  # free it
+                x[j] = lb[j]
+                if g - lb[j] > worst:
+                    worst, kind, which = g - lb[j], 1, j  # free it
             elif up[j]:
-                a[j] = 1.0
-                if 1.0 - g > worst:
-                    worst, kind, which = 1.0 - g, 2, j
+                x[j] = ub[j]
+                if ub[j] - g > worst:
+                    worst, kind, which = ub[j] - g, 2, j
             else:
-                a[j] = g
-                if -g > worst:
-                    worst, kind, which = -g, 3, j  # onto its lower bound
-                if g - 1.0 > worst:
-                    worst, kind, which = g - 1.0, 4, j
-        for i in range(3, k):  # a held face pulls (its multiplier is negative): release it
+                x[j] = g
+                if lb[j] - g > worst:
+                    worst, kind, which = lb[j] - g, 3, j  # onto its lower bound
+                if g - ub[j] > worst:
+                    worst, kind, which = g - ub[j], 4, j
+        for i in range(q, k):  # a held row pulls (its multiplier is negative): release it
             if -nu[i] > worst:
                 worst, kind, which = -nu[i], 5, rows_[i]
-        for r in range(P):  # a face not held and violated
+        for r in range(P):  # a row not held and violated
             if not fa[r]:
-                s = -h[r]
+                t = -g0[r]
                 for j in range(n):
-                    s += H[r, j] * min(max(a[j], 0.0), 1.0)
-                if -s > tol and -s > worst:
-                    worst, kind, which = -s, 6, r
+                    t += G[r, j] * min(max(x[j], lb[j]), ub[j])
+                if -t > tol and -t > worst:
+                    worst, kind, which = -t, 6, r
         if kind == 0:
             for j in range(n):
-                a[j] = min(max(a[j], 0.0), 1.0)
-            return True, a, lo, up, fa
+                x[j] = min(max(x[j], lb[j]), ub[j])
+            return True, x, lo, up, fa
         if kind == 1:
             lo[which] = False
         elif kind == 2:
@@ -908,4 +911,4 @@ def region_exact(A, D, H, h, lower, upper, faces, tol, slack, max_iter):
             fa[which] = False
         else:
             fa[which] = True
-    return False, a, lo, up, fa
+    return False, x, lo, up, fa

@@ -38,7 +38,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .compiled import refine_active_set, region_exact, share_exact
+from .compiled import exact_qp, refine_active_set, share_exact
 
 __all__ = ["SolveStatus", "LoadSharingResult", "LoadSharingSolver", "solve_many", "RegionLoadSharing"]
 
@@ -66,7 +66,7 @@ _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 KKT_SLACK = 1e-9
 #: a 3x3 Gram matrix counts as singular below this determinant relative to its mean diagonal cubed
 SINGULAR_DET = 1e-12
-#: steps of the constrained problem's exact active-set search before DAQP takes over
+#: steps of the exact active-set searches of the constrained and capacity problems before DAQP takes over
 REGION_SEARCH_STEPS = 40
 
 
@@ -552,6 +552,7 @@ class RegionLoadSharing:
         # the constrained problem's working set (bounds at 0, at 1, polygon faces held) of the
         # last solve, where the exact search (.compiled.region_exact) starts
         self._lo, self._up, self._faces = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(k, dtype=bool)
+        self._zeros, self._ones = np.zeros(n), np.ones(n)
 
     @property
     def working_set(self):
@@ -590,11 +591,11 @@ class RegionLoadSharing:
     def constrained(self, A, D, H, h) -> RegionResult:
         """Least squared activations balancing D (``A a = D``) with the force inside the polygon
         (``H a >= h``), within the bounds: first the exact active-set search from the last
-        working set (:func:`.compiled.region_exact`, KKT-checked, so the unique optimum, no QP
+        working set (:func:`.compiled.exact_qp`, KKT-checked, so the unique optimum, no QP
         solver), else DAQP then the exact solution on its active set (:func:`_polish`); when
         infeasible, the penalty solution with a large weight (``feasible`` False)."""
-        found, a, lo, up, fa = region_exact(A, D, H, h, self._lo, self._up, self._faces, self.tol_feasible, KKT_SLACK,
-                                            REGION_SEARCH_STEPS)
+        found, a, lo, up, fa = exact_qp(A, D, H, h, self._zeros, self._ones, self._ones, self._lo, self._up, self._faces,
+                                        self.tol_feasible, KKT_SLACK, REGION_SEARCH_STEPS)
         if found:
             self._lo, self._up, self._faces = lo, up, fa
             return RegionResult(a, True, 0)
