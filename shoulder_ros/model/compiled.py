@@ -397,6 +397,12 @@ def _residual(A, a, D):
 
 
 @njit(cache=True, nogil=True)
+def residual(A, a, D):
+    """|A a - D| [N m] of activations ``a`` (A (3, n), D (3,))."""
+    return _residual(A, a, D)
+
+
+@njit(cache=True, nogil=True)
 def _kkt(A, D, lower, upper, slack, singular_det, out):
     """The exact optimum on the active set (lower, upper) into ``out``, if it passes the KKT test."""
     n = A.shape[1]

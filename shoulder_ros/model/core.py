@@ -23,7 +23,7 @@ import numpy as np
 from .anatomy import SCHEMA as ANATOMY_SCHEMA
 from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, anatomy_from_dict, load_anatomy
 from .config import DEFAULT_MODEL_FILE, Settings, load_model_file, preset_file
-from .compiled import capacity_fill, exact_qp, kernel_results, region_demand, region_rows
+from .compiled import capacity_fill, exact_qp, kernel_results, region_demand, region_rows, residual
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import FlexedArm, flexed_hand_point, force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm, girdle_of
@@ -896,7 +896,7 @@ class ShoulderModel:
                 act, feas, demand, resid, extra = self._region_stage(st, f, act, status, resid, A, Dv, C, f0g)
                 qps = qps + extra
             if self._with_capacity:
-                fib = None if self._fibres is None else self._fibres.factors(p.length, f.as_matrix(j.R_sh))
+                fib = None if self._fibres is None else self._fibres.factors_rows(f.lead(p.length), p.R_sh)
                 capacity, cap_feas, extra = self._capacity_stage(st, A, Dv, C, f0g, fib)
                 qps = qps + extra
         return _Sharing(act, status, resid, qps, feas, demand, capacity, cap_feas)
@@ -992,8 +992,7 @@ class ShoulderModel:
             demand, feasible = (0.0, 0.0, 0.0), chosen is not None and chosen.feasible
         if self._mode == "paper" or chosen is None or chosen.a is None:
             return act, feasible, demand, resid, solves
-        r = A @ chosen.a - D
-        return chosen.a, feasible, demand, float(math.sqrt(r @ r)), solves
+        return chosen.a, feasible, demand, residual(A, chosen.a, D), solves
 
     def _mass_properties(self, st, f, hl, ef=None):
         """Mass properties of the arm with a load ``hl`` in the hand and the elbow at ``ef``.
@@ -1115,7 +1114,8 @@ class ShoulderModel:
         one sample in the state's work arrays), then one DAQP solve per sample.
 
         ``fibres``: (active factors, passive forces p as fractions of the maximal forces) of the
-        muscles at their current lengths (:meth:`.fibres.MuscleFibres.factors`), given with the
+        muscles at their current lengths, (N, n) each, N = 1 for one sample
+        (:meth:`.fibres.MuscleFibres.factors_rows`), given with the
         setting muscle_force_length: each column of A and C is then scaled by the active factor and
         the passive forces move to the known side: A a = D - A p, f = C a + (f0 + C p).
 
@@ -1151,7 +1151,7 @@ class ShoulderModel:
         of the anterior balance stability angle)."""
         one = A.ndim == 2
         lead = (lambda x: x[None]) if one else (lambda x: x)  # noqa: E731
-        fa, fp = (None, None) if fibres is None else (lead(fibres[0]), lead(fibres[1]))
+        fa, fp = (None, None) if fibres is None else fibres
         capacity_fill(lead(A), lead(D), lead(C), lead(f0g), fa, fp, self._cap_rows, self._cap_bounds, self._cap_bounds0,
                       lead(Ac), lead(bu), lead(bl))
 

@@ -188,6 +188,13 @@ class MuscleFibres:
                                self.curves == "millard_2012", k["x"], k["a"], k["x_p"], k["p"], k["thelen"])
         return fa.reshape(L.shape), fp.reshape(L.shape)
 
+    def factors_rows(self, lengths, R):
+        """:meth:`factors` of N samples given as the compiled stages hold them: ``lengths`` (N, M)
+        and ``R`` (N, 3, 3) contiguous arrays; returns (N, M) each."""
+        k = self._constants()
+        return fibre_factors(lengths, R, k["G"], self.slack, k["h2"], k["straight"], self.weight, k["inv_opt"], k["M"],
+                             self.curves == "millard_2012", k["x"], k["a"], k["x_p"], k["p"], k["thelen"])
+
     def _constants(self) -> dict:
         """Constants of :meth:`factors` (:func:`.compiled.fibre_factors`), computed once (cached on the instance).
 

@@ -71,8 +71,8 @@ class _One:
 
     @staticmethod
     def array(x):
-        """A matrix of :meth:`matrix` (or a vector) as an array, (3, M) (or (3,))."""
-        return np.array(x, dtype=float)
+        """A matrix (an array already: as it is) or a vector (a float triple) as an array, (3, M) or (3,)."""
+        return x if isinstance(x, np.ndarray) else np.array(x, dtype=float)
 
     @staticmethod
     def field(x):
