@@ -918,3 +918,47 @@ def exact_qp(E, e0, G, g0, lb, ub, winv, lower, upper, faces, tol, slack, max_it
         else:
             fa[which] = True
     return False, x, lo, up, fa
+
+
+# -- the girdle: where the origins on the thorax and the clavicle are, per sample -------------
+
+@njit(cache=True, nogil=True)
+def girdle_origins(R_ts, R_tc, moving, body, origins, sc, ac_c, ac_s, k):
+    """Muscle origins in the scapula frame (N, M, 3) [m] at N girdle poses
+    (``core.ShoulderModel._origins_scapula``).
+
+    ``R_ts``, ``R_tc`` (N, 3, 3): R_thorax_scapula and R_thorax_clavicle; ``moving``: the
+    clavicle moves (else ``R_tc`` holds its rest orientation and the joint centre stays);
+    ``body`` (M,): 0 scapula, 1 thorax, 2 clavicle; ``origins`` (M, 3) in the body's frame
+    (thorax origins relative to the rest joint centre, clavicle origins from the SC joint
+    ``sc``). The joint centre moves by c = R_tc ac_c - R_ts ac_s + k (``ac_c``: the AC joint in
+    the clavicle frame, ``ac_s`` in the scapula frame, ``k`` the rest offset). A thorax origin o
+    is R_ts^T (o - c); a clavicle origin R_ts^T (sc + R_tc o - c); a scapula origin o.
+    """
+    N, M = R_ts.shape[0], origins.shape[0]
+    out = np.empty((N, M, 3))
+    for n in range(N):
+        S, Cl = R_ts[n], R_tc[n]
+        c0 = c1 = c2 = 0.0
+        if moving:
+            c0 = (Cl[0, 0] * ac_c[0] + Cl[0, 1] * ac_c[1] + Cl[0, 2] * ac_c[2]
+                  - (S[0, 0] * ac_s[0] + S[0, 1] * ac_s[1] + S[0, 2] * ac_s[2]) + k[0])
+            c1 = (Cl[1, 0] * ac_c[0] + Cl[1, 1] * ac_c[1] + Cl[1, 2] * ac_c[2]
+                  - (S[1, 0] * ac_s[0] + S[1, 1] * ac_s[1] + S[1, 2] * ac_s[2]) + k[1])
+            c2 = (Cl[2, 0] * ac_c[0] + Cl[2, 1] * ac_c[1] + Cl[2, 2] * ac_c[2]
+                  - (S[2, 0] * ac_s[0] + S[2, 1] * ac_s[1] + S[2, 2] * ac_s[2]) + k[2])
+        for j in range(M):
+            o0, o1, o2 = origins[j, 0], origins[j, 1], origins[j, 2]
+            if body[j] == 0:
+                out[n, j, 0], out[n, j, 1], out[n, j, 2] = o0, o1, o2
+                continue
+            if body[j] == 2:
+                o0, o1, o2 = (sc[0] + (Cl[0, 0] * o0 + Cl[0, 1] * o1 + Cl[0, 2] * o2),
+                              sc[1] + (Cl[1, 0] * o0 + Cl[1, 1] * o1 + Cl[1, 2] * o2),
+                              sc[2] + (Cl[2, 0] * o0 + Cl[2, 1] * o1 + Cl[2, 2] * o2))
+            if moving:
+                o0, o1, o2 = o0 - c0, o1 - c1, o2 - c2
+            out[n, j, 0] = S[0, 0] * o0 + S[1, 0] * o1 + S[2, 0] * o2
+            out[n, j, 1] = S[0, 1] * o0 + S[1, 1] * o1 + S[2, 1] * o2
+            out[n, j, 2] = S[0, 2] * o0 + S[1, 2] * o1 + S[2, 2] * o2
+    return out

@@ -23,12 +23,12 @@ import numpy as np
 from .anatomy import SCHEMA as ANATOMY_SCHEMA
 from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, anatomy_from_dict, load_anatomy
 from .config import DEFAULT_MODEL_FILE, Settings, load_model_file, preset_file
-from .compiled import capacity_fill, exact_qp, kernel_results, region_demand, region_rows, residual
+from .compiled import capacity_fill, exact_qp, girdle_origins, kernel_results, region_demand, region_rows, residual
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import FlexedArm, flexed_hand_point, force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm, girdle_of
 from .fibres import default_fibres_file, load_fibres
-from .rhythm import rhythm_from_settings
+from .rhythm import _centre_constants, rhythm_from_settings
 from .loadsharing import (KKT_SLACK, REGION_SEARCH_STEPS, LoadSharingSolver, RegionLoadSharing, SolveStatus,
                           solve_in_order, solve_many)
 from .rotations import (angular_velocity_from_yxy, axis_rotation, matrix_from_yxy, partial_velocities, yxy_from_matrix,
@@ -36,7 +36,7 @@ from .rotations import (angular_velocity_from_yxy, axis_rotation, matrix_from_yx
 from .stability import RIM_TOLERANCE, StabilityMonitor, StabilityState, monitored, region_polygon
 from .validation import ConfigError, read_yaml
 from .forms import MANY, ONE
-from .vec3 import ARRAY, FLOAT, add, mtm, mtv, mv, rows, sub
+from .vec3 import FLOAT, mtm, mtv, mv, rows
 from .wrapping import MusclePaths, muscle_paths
 
 __all__ = ["ShoulderModel", "Result", "SolverState", "SolveRecord"]
@@ -581,11 +581,10 @@ class ShoulderModel:
         shape = R_ts.shape[:-2]
         if self._all_scapula:
             return np.broadcast_to(self._origins, shape + self._origins.shape).copy()
-        Rs = rows(R_ts.reshape(-1, 3, 3), True)
-        Rc = None if R_thorax_clavicle is None else rows(np.asarray(R_thorax_clavicle, float).reshape(-1, 3, 3), True)
-        c = None if Rc is None else self._girdle_rhythm.joint_centre_rows(Rs, Rc, self._girdle, ARRAY)
-        o = self._origins_scapula(MANY, Rs, Rc, c)
-        return np.stack(o, -1).reshape(shape + (len(self.muscle_names), 3))
+        Rc = None if R_thorax_clavicle is None else \
+            np.broadcast_to(np.asarray(R_thorax_clavicle, float), shape + (3, 3)).reshape(-1, 3, 3)
+        o = self._origins_scapula(R_ts.reshape(-1, 3, 3), Rc)
+        return o.reshape(shape + (len(self.muscle_names), 3))
 
     def insertions_at(self, elbow_flexion=None) -> np.ndarray:
         """Muscle insertions [m] in the humerus frame with the elbow flexed, shape (..., M, 3).
@@ -869,8 +868,7 @@ class ShoulderModel:
         if self._all_scapula:
             origins = self._origins_of_form[f.batch]
         else:  # thorax and clavicle origins move with the girdle
-            c = None if j.R_tc is None else self._girdle_rhythm.joint_centre_rows(j.R_ts, j.R_tc, self._girdle, f.m)
-            origins = self._origins_scapula(f, j.R_ts, j.R_tc, c)
+            origins = self._origins_scapula(f.as_matrices(j.R_ts), None if j.R_tc is None else f.as_matrices(j.R_tc))
         return _Paths(*f.paths(j.R_sh, j.R_gh, origins, self._insertions_for(st, f, ef), self._centre_a,
                                self._radius, self.max_forces))
 
@@ -1058,25 +1056,25 @@ class ShoulderModel:
                                for b, idx in self._body_idx.items()}
         self._body_rows = [(b, tuple(float(x) for x in o)) for b, o in zip(self._bodies, self._origins_body.tolist())]
         if self._girdle is not None:
-            self._sc = tuple(float(x) for x in self._girdle.sc_joint)
             self._R_tc_rest = rows(self._girdle.R_thorax_clavicle_rest, False)
+            ac_c, ac_s, k = _centre_constants(self._girdle, anatomy.R_thorax_scapula_rest)
+            #: the SC joint, the AC joint in the clavicle and scapula frames, the rest offset
+            #: (.compiled.girdle_origins)
+            self._girdle_consts = tuple(np.array(v, dtype=float) for v in (self._girdle.sc_joint, ac_c, ac_s, k))
+        self._body_code = np.array([("scapula", "thorax", "clavicle").index(b) for b in self._bodies], dtype=np.int64)
+        self._origins_body = np.ascontiguousarray(self._origins_body)
 
-    def _origins_scapula(self, f, R_ts, R_tc, c):
-        """Muscle origins in the scapula frame at this girdle pose, in the form's kind (:mod:`.forms`).
-
-        Scapula origins are fixed; thorax origins o (relative to the rest joint centre):
-        R_ts^T (o - c); clavicle origins o (relative to the SC joint): R_ts^T (sc + R_tc o - c).
-        """
-        R_tc = self._R_tc_rest if R_tc is None and not self._all_scapula else R_tc
-
-        def moved(body, o):
-            if body == "clavicle":
-                o = add(self._sc, mv(R_tc, o))
-            if c is not None:
-                o = sub(o, c)
-            return mtv(R_ts, o)
-
-        return f.origins(self._body_rows, self._body_idx, self._body_origin_c, moved, np.shape(R_ts[0][0])[:1])
+    def _origins_scapula(self, R_ts, R_tc):
+        """Muscle origins in the scapula frame at these girdle poses, (N, M, 3)
+        (:func:`.compiled.girdle_origins`): scapula origins are fixed; thorax origins o
+        (relative to the rest joint centre): R_ts^T (o - c); clavicle origins o (relative to the
+        SC joint): R_ts^T (sc + R_tc o - c), c the joint centre's displacement. ``R_ts``,
+        ``R_tc`` (N, 3, 3) arrays; ``R_tc`` None: the clavicle at rest, the centre fixed."""
+        moving = R_tc is not None
+        if not moving:
+            R_tc = np.broadcast_to(self._girdle.R_thorax_clavicle_rest, R_ts.shape)
+        return girdle_origins(np.ascontiguousarray(R_ts), np.ascontiguousarray(R_tc), moving, self._body_code,
+                              self._origins_body, *self._girdle_consts)
 
     # -- anterior stability capacity ----------------------------------------------------------
     def _capacity_setup(self, n):

@@ -37,7 +37,10 @@ _ZERO3.flags.writeable = False
 
 
 def _points(c):
-    """Point components (x, y, z), each (M,) or (N, M), as one (1, M, 3) or (N, M, 3) array."""
+    """Point components (x, y, z), each (M,) or (N, M), as one (1, M, 3) or (N, M, 3) array (an
+    (N, M, 3) array as it is)."""
+    if isinstance(c, np.ndarray):
+        return np.ascontiguousarray(c)
     p = np.stack(np.broadcast_arrays(*c), -1)
     return np.ascontiguousarray(p if p.ndim == 3 else p[None])
 
@@ -50,21 +53,20 @@ class _One:
     batch = False
 
     @staticmethod
-    def origins(body_rows, body_idx, body_origins, moved, lead):
-        """Origins in the scapula frame: ``moved(body, o)`` for the muscles on the thorax or
-        clavicle, the scapula's as given; a list of M triples. (``body_idx``, ``body_origins``,
-        ``lead``: for :data:`MANY`.)"""
-        return [o if b == "scapula" else moved(b, o) for b, o in body_rows]
+    def as_matrices(R):
+        """A matrix in rows as the compiled stages take it: (1, 3, 3)."""
+        return np.array(R)[None]
 
     @staticmethod
     def paths(R_sh, R_gh, origins_s, insertions, centre, radius, fmax):
         """The muscle paths of the sample (:func:`.compiled.kernel_paths`; ``R_sh``, ``R_gh`` rows,
         ``origins_s`` (scapula frame) and ``insertions`` (humerus frame) (M, 3) arrays or lists of
-        triples): the fields of ``core._Paths``, length (M,), wrapped (M,), moments r x d and lines
+        triples, or (1, M, 3) arrays): the fields of ``core._Paths``, length (M,), wrapped (M,), moments r x d and lines
         of action in the glenoid frame (1, M, 3), A (3, M), C (3, M), the lines' anterior and
         superior angles (1, M), the two rotations (1, 3, 3)."""
         R, G = np.array(R_sh)[None], np.array(R_gh)[None]
-        length, wrapped, dg, mom, A, C, ap, si = kernel_paths(R, G, np.asarray(origins_s, dtype=float)[None],
+        o = np.asarray(origins_s, dtype=float)
+        length, wrapped, dg, mom, A, C, ap, si = kernel_paths(R, G, o if o.ndim == 3 else o[None],
                                                               np.asarray(insertions, dtype=float)[None], centre,
                                                               radius, fmax)
         return length[0], wrapped[0], mom, dg, A[0], C[0], ap, si, R, G
@@ -147,24 +149,14 @@ class _Many:
     batch = True
 
     @staticmethod
-    def origins(body_rows, body_idx, body_origins, moved, lead):
-        """The same per body: ``moved(body, o)`` of each body's origins (components over its
-        muscles) at once; components (N, M). ``lead``: (N,)."""
-        out = tuple(np.empty(lead + (len(body_rows),)) for _ in range(3))
-        for body, idx in body_idx.items():
-            if not len(idx):
-                continue
-            o = body_origins[body]
-            if body != "scapula":
-                o = moved(body, o)
-            for k in range(3):
-                out[k][..., idx] = o[k]
-        return out
+    def as_matrices(R):
+        """Matrices in rows of (N, 1) columns as (N, 3, 3)."""
+        return np.ascontiguousarray(_Many.as_matrix(R))
 
     @staticmethod
     def paths(R_sh, R_gh, origins_s, insertions, centre, radius, fmax):
         """The same for N samples (``R_sh``, ``R_gh`` rows of (N, 1) columns; ``origins_s`` and
-        ``insertions`` components of (M,) or (N, M)): length and wrapped (N, M), the moments and
+        ``insertions`` components of (M,) or (N, M), or (N, M, 3) arrays): length and wrapped (N, M), the moments and
         lines of action (N, M, 3), A and C (N, 3, M), the angles (N, M), the rotations (N, 3, 3)."""
         R, G = np.ascontiguousarray(_Many.as_matrix(R_sh)), np.ascontiguousarray(_Many.as_matrix(R_gh))
         length, wrapped, dg, mom, A, C, ap, si = kernel_paths(R, G, _points(origins_s), _points(insertions), centre,
