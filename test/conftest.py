@@ -154,3 +154,12 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list) -> None:
             item.add_marker(pytest.mark.ros)
         if module in SLOW_MODULES or item.originalname in SLOW_TESTS.get(module, ()):
             item.add_marker(pytest.mark.slow)
+
+
+def pytest_sessionstart(session) -> None:
+    """The model's compiled stages loaded once (compiled, when their cache is stale: 20-30 s)
+    before any test starts nodes or worker processes that would otherwise each wait for them."""
+    from shoulder_ros.model import ShoulderModel  # noqa: PLC0415
+
+    for preset in ('default', 'paper'):
+        ShoulderModel.from_config(preset=preset).warm_up()

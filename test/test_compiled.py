@@ -93,3 +93,22 @@ def test_the_constrained_search_finds_the_qp_optimum_or_hands_over():
             lo, up, fa = lo2, up2, fa2
         compared += 1
     assert found >= 0.8 * compared
+
+
+def test_warm_up_loads_the_stages_and_changes_no_result():
+    from shoulder_ros.model import ShoulderModel  # noqa: PLC0415
+    from shoulder_ros.model.stream import DEFAULT_JOINT_NAMES, StabilityStream  # noqa: PLC0415
+    from shoulder_ros.motions import varied_motion  # noqa: PLC0415
+
+    t, q = varied_motion(200, 1000.0, seed=4)
+
+    def run(model):
+        stream = StabilityStream(model)
+        out = [stream.process(int(tk * 1e9) + 10**9, list(DEFAULT_JOINT_NAMES), list(qk)) for tk, qk in zip(t, q)]
+        return np.array([o.result.muscle_forces for o in out if hasattr(o, "result")])
+
+    model = ShoulderModel.from_config()
+    before = run(model)
+    seconds = model.warm_up()
+    assert 0.0 < seconds < 60.0
+    np.testing.assert_array_equal(run(model), before)

@@ -560,6 +560,24 @@ class ShoulderModel:
         return ShoulderModel(self.anatomy, s)
 
     # -- helpers for streams ---------------------------------------------------------------
+    def warm_up(self) -> float:
+        """Run the compiled stages once, so that a stream's first sample does not wait for them.
+
+        numba loads compiled code on a function's first call: about 0.5 s in all from its cache,
+        and 20-30 s when it compiles (the first run on a machine, or after a change of the
+        code). Solves a few poses one at a time (a stream's form) and as a batch, with this
+        model's settings, on states of their own (nothing of a stream's state is touched).
+        Returns the seconds it took.
+        """
+        t0 = time.perf_counter()
+        q = np.array([[0.3, 0.4, 0.1], [0.3, 1.3, 0.3], [0.2, 2.2, -0.4], [1.3, 1.6, 0.6], [-0.4, 0.9, -0.2]])
+        dif = RotationDifferentiator.from_settings(self.settings)
+        for k, qk in enumerate(q):
+            self.solve(qk, np.zeros(3), np.zeros(3), hand_load_kg=2.0 * (k % 2))
+            dif.update_rows(0.01 * k, yxy_matrix_rows(*qk.tolist()))
+        self.solve_batch(np.arange(len(q)) * 0.01, q)
+        return time.perf_counter() - t0
+
     def new_state(self, *, record: bool = False) -> SolverState:
         """A new per-stream :class:`SolverState` (cold warm start) for the solves of one stream."""
         return SolverState(self, record=record)

@@ -278,6 +278,8 @@ class StabilityNode(Node):
         wrench_point = check_value('wrench_point', self._declare(
             PARAMS_BY_NAME['wrench_point'], [float(x) for x in model.default_external_point]))
         self._stream = stream_from_parameters({**given, 'wrench_point': wrench_point}, model)
+        # the compiled stages loaded now, not at the first sample (ShoulderModel.warm_up)
+        self.get_logger().debug(f'compiled stages loaded in {model.warm_up():.2f} s')
         overrides = model_overrides(given)
         if overrides:
             self.get_logger().info('model settings from parameters: '
