@@ -1,25 +1,17 @@
-"""How the kernel's per-muscle quantities are held and combined, for one sample or a batch.
+"""How the kernel's quantities are held and combined, for one sample or a batch.
 
 The kernel (:meth:`.core.ShoulderModel._kernel`) is written once, in stages, over a *form*:
 
-* :data:`ONE` (one sample): a sample's numbers are floats (:data:`.vec3.FLOAT`); per-muscle
-  quantities are lists over the muscles (vectors: lists of float triples), each muscle
-  evaluated with float arithmetic, which for a few muscles is several times faster in Python
-  than NumPy arrays of them (a NumPy operation costs about as much as a hundred float
-  operations);
-* :data:`MANY` (N samples): a sample's numbers are (N, 1) columns (:data:`.vec3.ARRAY`);
-  per-muscle quantities are (N, M) arrays (vectors: component tuples of them), every muscle and
-  sample at once.
+* :data:`ONE` (one sample): a sample's numbers are floats (:data:`.vec3.FLOAT`), its
+  rotations rows of floats;
+* :data:`MANY` (N samples): a sample's numbers are (N, 1) columns (:data:`.vec3.ARRAY`).
 
-A form's methods are the only places where the two differ: how an expression is mapped over
-the muscles, how the muscle groups are summed, and how the numbers of a sample are gathered
-into a result. Every expression of the physics (paths, rotations, dynamics, loci, angles, the
-stability rules) is written once and evaluated by both.
-
-The per-muscle loops that run compiled (:mod:`.compiled`: the muscle paths with their
-load-sharing matrices and angles) are one function for both forms: it takes arrays with a
-leading sample axis, and one sample is a batch of one. The forms only convert their kind of
-numbers to those arrays and back.
+The work over the muscles runs compiled (:mod:`.compiled`): one function for both forms, taking
+arrays with a leading sample axis (one sample is a batch of one). A form's methods are the only
+places where the two differ: how their numbers become those arrays and back, how the samples
+that need the region's solve are picked and solved one by one, and how a sample's numbers
+become result fields. Every expression of the physics is written once: in the stages (float or
+array arithmetic on a sample's few numbers) or in the compiled functions.
 """
 
 from __future__ import annotations

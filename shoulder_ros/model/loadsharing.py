@@ -38,7 +38,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .compiled import exact_qp, refine_active_set, share_exact
+from .compiled import exact_qp, refine_active_set, residual, share_exact
 
 __all__ = ["SolveStatus", "LoadSharingResult", "LoadSharingSolver", "solve_many", "RegionLoadSharing"]
 
@@ -234,21 +234,19 @@ class LoadSharingSolver:
             self._set_active(lo, up)
         if code == 2:
             return LoadSharingResult(a, SolveStatus(status), r, 0)
-        Ar = A.tolist()
-        Dl = D.tolist()
         # Feasibility: the least residual over the box (zero when D can be balanced).
         p = self._project(A, D)
         solves = 1
         if p is None:
-            return LoadSharingResult(np.zeros(self.n), SolveStatus.FAILED, math.sqrt(sum(d * d for d in Dl)), solves)
+            return LoadSharingResult(np.zeros(self.n), SolveStatus.FAILED, residual(A, np.zeros(self.n), D), solves)
         D_star = A @ p
-        feasible = _resid(Ar, p.tolist(), Dl) <= tol
+        feasible = residual(A, p, D) <= tol
         if feasible:
             solves += 1
             x = self._solve_balanced(A, D)
             refined = None if x is None else self._refine(A, D, x)
             if refined is not None:
-                r = _resid(Ar, refined.tolist(), Dl)
+                r = residual(A, refined, D)
                 if r <= tol:
                     return LoadSharingResult(refined, SolveStatus.BOUNDED, r, solves)
             # OSQP's answer could not be made exact: the exact dual active-set solution instead,
@@ -256,7 +254,7 @@ class LoadSharingSolver:
             solves += 1
             x = self._least_stress(A, D, 1e-12 * (1.0 + np.abs(D)))
             if x is not None:
-                r = _resid(Ar, x.tolist(), Dl)
+                r = residual(A, x, D)
                 if r <= tol:
                     return LoadSharingResult(x, SolveStatus.BOUNDED, r, solves)
         # Best effort: least stress among the forces reaching D* (lexicographic, unique).
@@ -265,7 +263,7 @@ class LoadSharingSolver:
         x = self._least_stress(A, D_star, 1e-9 * (1.0 + np.abs(D_star)))
         if x is None:
             x = p
-        return LoadSharingResult(x, SolveStatus.BEST_EFFORT, _resid(Ar, x.tolist(), Dl), solves)
+        return LoadSharingResult(x, SolveStatus.BEST_EFFORT, residual(A, x, D), solves)
 
 
 def solve_many(solver: "LoadSharingSolver", A, D, max_iter: int = 12):
@@ -402,9 +400,9 @@ def _try_active_set_many(A, D, lower, upper, tol: float):
     F = A[:, :, free]
     terms = np.zeros((N, 3, 3, len(free) + 1))  # a leading zero: the float sums start at 0.0
     np.multiply(F[:, :, None, :], F[:, None, :, :], out=terms[..., 1:])
-    M = np.cumsum(terms, axis=-1)[..., -1]  # _gram
+    M = np.cumsum(terms, axis=-1)[..., -1]  # the Gram matrix, summed in muscle order
     a, b_, c, d, e, f = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2], M[:, 1, 1], M[:, 1, 2], M[:, 2, 2]
-    # _solve_spd3
+    # the 3x3 solve by cofactors (compiled._spd3)
     c00 = d * f - e * e
     c01 = c * e - b_ * f
     c02 = b_ * e - c * d
@@ -419,12 +417,12 @@ def _try_active_set_many(A, D, lower, upper, tol: float):
         l0 = ((c00 * b0 + c01 * b1 + c02 * b2) * inv)[:, None]
         l1 = ((c01 * b0 + c11 * b1 + c12 * b2) * inv)[:, None]
         l2 = ((c02 * b0 + c12 * b1 + c22 * b2) * inv)[:, None]
-        g = l0 * A[:, 0, :] + l1 * A[:, 1, :] + l2 * A[:, 2, :]  # _combine
+        g = l0 * A[:, 0, :] + l1 * A[:, 1, :] + l2 * A[:, 2, :]  # A^T lambda
         ok = regular & ~((g < lo) | (g > hi)).any(axis=1)  # the free ones in the box, the bound ones' signs
         out = np.where(is_free, np.minimum(np.maximum(g, 0.0), 1.0), bound_value)
         terms = np.zeros((N, 3, n + 1))
         np.multiply(A, out[:, None, :], out=terms[..., 1:])
-        e_ = np.cumsum(terms, axis=-1)[..., -1] - D  # _resid
+        e_ = np.cumsum(terms, axis=-1)[..., -1] - D  # |A a - D|, rows summed in muscle order
         e_ = e_ * e_
         r = np.sqrt(((0.0 + e_[:, 0]) + e_[:, 1]) + e_[:, 2])
         ok &= ~(r > tol)
@@ -450,57 +448,6 @@ def _active_layout(n: int, lower, upper):
     for x in (lo, hi, is_free, bound_value):
         x.flags.writeable = False
     return tuple(free), lo, hi, is_free, bound_value
-
-
-def _gram(Ar, idx):
-    """Rows of A[:, idx] A[:, idx]^T (symmetric 3x3) from A given as three lists."""
-    a0, a1, a2 = Ar
-    m00 = m01 = m02 = m11 = m12 = m22 = 0.0
-    for j in idx:
-        x, y, z = a0[j], a1[j], a2[j]
-        m00 += x * x
-        m01 += x * y
-        m02 += x * z
-        m11 += y * y
-        m12 += y * z
-        m22 += z * z
-    return ((m00, m01, m02), (m01, m11, m12), (m02, m12, m22))
-
-
-def _combine(Ar, lam, idx):
-    """(A^T lam)_j for j in idx, as a list (all n entries when idx is range(n))."""
-    a0, a1, a2 = Ar
-    l0, l1, l2 = lam
-    return [l0 * a0[j] + l1 * a1[j] + l2 * a2[j] for j in idx]
-
-
-def _resid(Ar, a, D) -> float:
-    """|A a - D| with A given as three lists."""
-    s = 0.0
-    for row, d in zip(Ar, D):
-        e = sum(x * y for x, y in zip(row, a)) - d
-        s += e * e
-    return math.sqrt(s)
-
-
-def _solve_spd3(M, b):
-    """Solve the symmetric 3x3 system M x = b (lists of floats) by cofactors; None if singular."""
-    (a, b_, c), (_, d, e), (_, _, f) = M
-    c00 = d * f - e * e
-    c01 = c * e - b_ * f
-    c02 = b_ * e - c * d
-    det = a * c00 + b_ * c01 + c * c02
-    scale = (a + d + f) / 3.0
-    if not (det > SINGULAR_DET * scale * scale * scale) or not math.isfinite(det):
-        return None
-    c11 = a * f - c * c
-    c12 = b_ * c - a * e
-    c22 = a * d - b_ * b_
-    x0, x1, x2 = b
-    inv = 1.0 / det
-    return ((c00 * x0 + c01 * x1 + c02 * x2) * inv,
-            (c01 * x0 + c11 * x1 + c12 * x2) * inv,
-            (c02 * x0 + c12 * x1 + c22 * x2) * inv)
 
 
 @dataclass
