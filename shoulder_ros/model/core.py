@@ -23,14 +23,13 @@ import numpy as np
 from .anatomy import SCHEMA as ANATOMY_SCHEMA
 from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, anatomy_from_dict, load_anatomy
 from .config import DEFAULT_MODEL_FILE, Settings, load_model_file, preset_file
-from .compiled import capacity_fill, exact_qp, girdle_origins, kernel_results, region_demand, region_rows, residual
+from .compiled import capacity_fill, girdle_origins, kernel_results, region_demand, region_rows, residual
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import FlexedArm, flexed_hand_point, force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm, girdle_of
 from .fibres import default_fibres_file, load_fibres
 from .rhythm import _centre_constants, rhythm_from_settings
-from .loadsharing import (KKT_SLACK, REGION_SEARCH_STEPS, LoadSharingSolver, RegionLoadSharing, SolveStatus,
-                          solve_in_order, solve_many)
+from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus, solve_in_order, solve_many
 from .rotations import (angular_velocity_from_yxy, axis_rotation, matrix_from_yxy, partial_velocities, yxy_from_matrix,
                         SINGULAR_SIN, yxy_matrix_rows, yxy_rates_rows)
 from .stability import RIM_TOLERANCE, StabilityMonitor, StabilityState, monitored, region_polygon
@@ -216,15 +215,6 @@ class _Sharing(NamedTuple):
     capacity_feasible: np.ndarray  # bool
 
 
-def _no_working_set(nv: int, rows: int):
-    """An empty working set of an exact QP search: no variable at a bound, no row held."""
-    return np.zeros(nv, dtype=bool), np.zeros(nv, dtype=bool), np.zeros(rows, dtype=bool)
-
-
-#: how far [body weights] the capacity problem's anterior and compression rows may be missed by
-#: an exact search's answer
-CAPACITY_TOL = 1e-12
-
 #: Upper end of the anterior stability capacity used (the index is clipped there).
 CAPACITY_MAX = 10.0
 #: Weight of the forces' squares in the capacity problem (makes it a strictly convex QP; the
@@ -309,8 +299,6 @@ class SolverState:
         self.solver = LoadSharingSolver(n)
         self.region = RegionLoadSharing(n, s.region_sides, s.penalty_weight)
         self.cap_A, self.cap_bu, self.cap_bl = model._cap_A.copy(), model._cap_bu.copy(), model._cap_bl.copy()
-        self.cap_G, self.cap_g = model._cap_G.copy(), np.zeros(len(model._cap_G))
-        self.cap_set = _no_working_set(n + 1, n + 2)  # the capacity problem's working set of the last solve
         self.mp_cache = (None, None)  # (hand load or (load, elbow), mass properties)
         self.elbow_cache = (None, None, None)  # (flexion, insertion rows, hand point)
         #: batch load sharing sample by sample in order with :attr:`solver` (its warm start),
@@ -331,27 +319,20 @@ class SolverState:
         """
         self.solver.reset()
         self.region.reset()
-        self.cap_set = _no_working_set(*self.cap_G.shape[::-1])
         self.in_order = False
         self.record = None
 
     @property
     def warm_start(self):
         """The load sharing's warm starts, which change no result, only how fast it is found:
-        (the paper solve's active set, the constrained problem's working set, the capacity
-        problem's working set). Assigning one
+        (the paper solve's active set, the constrained problem's working set). Assigning one
         saved earlier makes the next solves start from it (a stream's snapshot and restore, a
         solver process taking over)."""
-        return self.solver.active_set, self.region.working_set, tuple(x.copy() for x in self.cap_set)
+        return self.solver.active_set, self.region.working_set
 
     @warm_start.setter
     def warm_start(self, value):
-        active, region, capacity = value
-        shapes = tuple(x.shape for x in self.cap_set)
-        capacity = tuple(np.array(x, dtype=bool) for x in capacity)
-        if tuple(x.shape for x in capacity) != shapes:
-            raise ValueError(f"the capacity working set must be masks of shapes {shapes}")
-        self.solver.active_set, self.region.working_set, self.cap_set = active, region, capacity
+        self.solver.active_set, self.region.working_set = value
 
     @property
     def osqp_solves(self) -> int:
@@ -1113,14 +1094,6 @@ class ShoulderModel:
         self._cap_rows = np.array([[-1.0, 0.0, -bsa_a], [0.0, 0.0, -1.0]]) / bw
         self._cap_bounds = np.array([[1.0, 0.0], [0.0, 0.0], [bsa_a, 1.0]]) / bw
         self._cap_bounds0 = np.array([0.0, self._min_compression / bw])
-        # the same problem for the exact search (.compiled.exact_qp): min sum x^2 / (2 winv),
-        # E x = D with E the first three rows, G x >= g: s - a_j >= 0, then the two rows above
-        self._cap_G = np.zeros((n + 2, nv))
-        self._cap_G[np.arange(n), np.arange(n)] = -1.0
-        self._cap_G[:n, n] = 1.0
-        self._cap_lb = np.zeros(nv)
-        self._cap_ub = np.r_[np.full(n, 1e30), CAPACITY_MAX]
-        self._cap_winv = np.r_[np.full(n, 1.0 / CAPACITY_EPS), 1.0]
 
     def _capacity_stage(self, st, A, D, C, f0g, fibres=None):
         """Anterior stability capacity used: (fraction, feasible, solves), of the samples' shape.
@@ -1139,9 +1112,9 @@ class ShoulderModel:
         the contact force f = C a + f0 compressive by at least the valid-estimate minimum and
         inside the anterior limit of the stability region (anterior angle <= the anterior
         balance stability angle: f_x <= tan(bsa_a) (-f_z)). s <= 1 means the muscles can do it
-        within their maximal forces. Solved as the strictly convex QP min s^2 + eps |a|^2, by the
-        exact active-set search from the last working set or with DAQP (:meth:`_capacity_solve`);
-        s is clipped at CAPACITY_MAX, which is also the answer when no forces at all can do it.
+        within their maximal forces. Solved as the strictly convex QP min s^2 + eps |a|^2 with
+        DAQP (:meth:`_capacity_solve`); s is clipped at CAPACITY_MAX, which is also the answer
+        when no forces at all can do it.
         """
         lead = A.shape[:-2]
         if not lead:  # one sample: the state's work arrays
@@ -1172,22 +1145,10 @@ class ShoulderModel:
                       lead(Ac), lead(bu), lead(bl))
 
     def _capacity_solve(self, st, Ac, bu, bl):
-        """The capacity used of one filled problem and the QP solver calls (0 or 1): s clipped to
-        [0, CAPACITY_MAX], which is also the answer when no forces can do it. First the exact
-        active-set search from the last working set (:func:`.compiled.exact_qp`, KKT-checked, so
-        the unique optimum), else DAQP."""
+        """The capacity used of one filled problem (DAQP) and the QP solver calls (1): s clipped to
+        [0, CAPACITY_MAX], which is also the answer when no forces can do it."""
         n = Ac.shape[-1] - 1
-        G, g = st.cap_G, st.cap_g
-        G[n:] = Ac[3 + n:]
-        g[n:] = bl[2 * n + 4:]
-        found, x, lo, up, fa = exact_qp(Ac[:3], bu[n + 1:n + 4], G, g, self._cap_lb, self._cap_ub, self._cap_winv,
-                                        *st.cap_set, CAPACITY_TOL, KKT_SLACK, REGION_SEARCH_STEPS)
-        if found:
-            st.cap_set = (lo, up, fa)
-            return min(max(float(x[n]), 0.0), CAPACITY_MAX), 0
         x, _, flag, _ = st.region._daqp.solve(self._cap_H, self._cap_f, Ac, bu, bl, self._cap_sense)
-        if flag == 1 and np.all(np.isfinite(x)):
-            # the next search starts from this solution's working set
-            st.cap_set = (x <= self._cap_lb + 1e-12, x >= self._cap_ub - 1e-12, G @ x - g <= 1e-9)
+        if flag == 1 and math.isfinite(x[n]):
             return min(max(float(x[n]), 0.0), CAPACITY_MAX), 1
         return CAPACITY_MAX, 1
