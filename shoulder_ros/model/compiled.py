@@ -1,10 +1,13 @@
-"""Compiled kernels (numba): the model's per-muscle loops, one implementation for one sample and a batch.
+"""Compiled kernels (numba): the model's work over the muscles, one implementation for one sample and a batch.
 
 Each function here takes arrays with a leading sample axis (N samples; one sample is N = 1) and
 loops over samples and muscles with scalar arithmetic, compiled by numba (``cache=True``: the
 machine code is kept beside this file, or in numba's user cache when that is not writable, so
-only a first run on a machine compiles). The expressions keep the operation order of the
-float code they replace, so one sample gives the same numbers as before to the last bit.
+only a first run on a machine compiles; :meth:`.core.ShoulderModel.warm_up` loads it before a
+stream's first sample). Where they replace float code, the expressions keep its order of
+operations, and where NumPy summed they add as NumPy does, so one sample gives the same numbers
+as before to the last bit; the exceptions are named where they are (the fibres' products, the
+region's rows, the constrained problem's exact solution in place of DAQP's approximation).
 
 Frames and units are those of the caller (:mod:`.core`); every length in metres.
 """
@@ -18,8 +21,8 @@ from numba import njit
 
 from .stability import MIN_FORCE as _MIN_FORCE
 
-__all__ = ["wrap_paths", "kernel_paths", "kernel_results", "share_exact", "refine_active_set", "fibre_factors",
-           "capacity_fill", "region_rows", "region_demand"]
+__all__ = ["wrap_paths", "kernel_paths", "kernel_results", "share_exact", "refine_active_set", "residual", "exact_qp",
+           "fibre_factors", "capacity_fill", "region_rows", "region_demand", "girdle_origins"]
 
 
 @njit(cache=True, nogil=True)
@@ -612,7 +615,8 @@ def fibre_factors(lengths, R, G, slack, h2, straight, weight, inv_opt, member, m
     rotation); per line: tendon slack [m], squared fibre height [m^2], 1 for a line without
     pennation, force weight, 1 / optimal fibre length; ``member`` (L, M) the lines of each
     muscle. Millard 2012 curves (``millard``): the tables (x, a) active and (xp, p) passive;
-    Thelen 2003 otherwise, ``thelen`` = (shape factor gamma, k_PE / e0, expm1(k_PE)).
+    Thelen 2003 otherwise, ``thelen`` = (shape factor gamma, k_PE / e0, expm1(k_PE)). The
+    products are summed in order, not as NumPy's matrix products did: equal to them to rounding.
     """
     N, M = lengths.shape
     L = G.shape[1]
@@ -703,6 +707,7 @@ def region_rows(act, status, C, f0g, G, tol, bw, bounded):
     forces, H a >= h). ``act`` (N, M), ``status`` (N,), ``C`` (N, 3, M), ``f0g`` (N, 3).
 
     Returns (todo (N,) bool, H (N, P, M), h (N, P)); the rows of the other samples are zero.
+    The products are summed in order, not as NumPy's matrix products did: equal to rounding.
     """
     N, M = act.shape
     P = G.shape[0]
