@@ -387,7 +387,7 @@ def _multipliers(A, free, b0, b1, b2, singular_det):
 
 
 @njit(cache=True, nogil=True)
-def _residual(A, a, D):
+def residual(A, a, D):
     """|A a - D| (each row summed in muscle order)."""
     s = 0.0
     for k in range(3):
@@ -397,12 +397,6 @@ def _residual(A, a, D):
         e = e - D[k]
         s += e * e
     return math.sqrt(s)
-
-
-@njit(cache=True, nogil=True)
-def residual(A, a, D):
-    """|A a - D| [N m] of activations ``a`` (A (3, n), D (3,))."""
-    return _residual(A, a, D)
 
 
 @njit(cache=True, nogil=True)
@@ -545,7 +539,7 @@ def share_exact(A, D, lower, upper, warm, tol_residual, slack, singular_det):
     n = A.shape[1]
     out = np.zeros(n)
     if warm and _kkt(A, D, lower, upper, slack, singular_det, out):
-        r = _residual(A, out, D)
+        r = residual(A, out, D)
         if not r > tol_residual:
             bounded = False
             for j in range(n):
@@ -561,16 +555,16 @@ def share_exact(A, D, lower, upper, warm, tol_residual, slack, singular_det):
         a[j] = l0 * A[0, j] + l1 * A[1, j] + l2 * A[2, j]
         inside = inside and a[j] >= 0.0 and a[j] <= 1.0
     if inside:
-        return 2, a, 0, _residual(A, a, D), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
+        return 2, a, 0, residual(A, a, D), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
     lo = a < 0.0
     hi = a > 1.0
     if _kkt(A, D, lo, hi, slack, singular_det, out):
-        r = _residual(A, out, D)
+        r = residual(A, out, D)
         if not r > tol_residual:
             return 2, out, 1, r, lo, hi
     found, x, lo2, hi2 = refine_active_set(A, D, a, 1e-7, 12, slack, singular_det)
     if found:
-        r = _residual(A, x, D)
+        r = residual(A, x, D)
         if r <= tol_residual:
             return 2, x, 1, r, lo2, hi2
         return 3, x, 1, r, lo2, hi2

@@ -409,7 +409,6 @@ class ShoulderModel:
         for k, idx in enumerate(self.muscle_groups.values()):
             for i in idx:
                 self._group_of[i] = k
-        self._groups = [np.array(v) for v in self.muscle_groups.values()]
         self._group_cuff = self.group_names.index("rotator_cuff")
         self._group_deltoid = self.group_names.index("deltoid")
         #: the muscles of the stability demand's sums: all, the rotator cuff's, the deltoid's
@@ -454,7 +453,7 @@ class ShoulderModel:
         self._pcsa = anatomy.pcsa
         self._insertion_rows = [tuple(i) for i in self._insertions.tolist()]
         self._group_of_a = np.array(self._group_of, dtype=np.int64)
-        # constants of the measures stage (.compiled.kernel_measures)
+        # constants of the measures (.compiled.kernel_results)
         b = self._bsa
         self._measure_kf = np.array([anatomy.glenoid.radius, math.tan(b["anterior"]), math.tan(b["posterior"]),
                                      math.tan(b["superior"]), math.tan(b["inferior"]), b["anterior"],
@@ -861,9 +860,12 @@ class ShoulderModel:
         return _Joint(R_ts, R_tc, R_sh, mtm(self._R_sg_rows, R_sh))
 
     def _stage_paths(self, st, f, j: "_Joint", ef) -> "_Paths":
-        """Muscle paths over the head sphere, humerus frame [m]: lengths, wrapping, unit lines of
-        action d on the humerus and their moments r x d about the joint centre; d in the glenoid
-        frame; A = (r x d) F_max [N m] (humerus frame: the moment balance A a = D)."""
+        """Muscle paths over the head sphere, humerus frame [m] (:func:`.compiled.kernel_paths`),
+        from the origins in the scapula frame (those on the thorax and clavicle moved with the
+        girdle, :meth:`_origins_scapula`): lengths, wrapping, the unit lines of action d on the
+        humerus in the glenoid frame with their anterior and superior angles, the moments r x d
+        about the joint centre (humerus frame), A = (r x d) F_max [N m] (the moment balance
+        A a = D) and C = d F_max [N] (glenoid frame: the contact force's muscle part)."""
         if self._all_scapula:
             origins = self._origins_of_form[f.batch]
         else:  # thorax and clavicle origins move with the girdle
@@ -1048,12 +1050,6 @@ class ShoulderModel:
                                                    onset_rad=math.radians(settings.rhythm_onset_deg))
         if settings.rhythm_model != "inman_2to1":
             self.rhythm = self._girdle_rhythm
-        # per-body index sets and origin components (body frames), for both forms
-        self._body_idx = {b: np.array([j for j, x in enumerate(self._bodies) if x == b], dtype=int)
-                          for b in ("scapula", "thorax", "clavicle")}
-        self._body_origin_c = {b: tuple(np.ascontiguousarray(self._origins_body[idx, k]) for k in range(3))
-                               for b, idx in self._body_idx.items()}
-        self._body_rows = [(b, tuple(float(x) for x in o)) for b, o in zip(self._bodies, self._origins_body.tolist())]
         if self._girdle is not None:
             self._R_tc_rest = rows(self._girdle.R_thorax_clavicle_rest, False)
             ac_c, ac_s, k = _centre_constants(self._girdle, anatomy.R_thorax_scapula_rest)

@@ -184,8 +184,7 @@ class MuscleFibres:
         R = np.zeros((len(flat), 3, 3)) if R_scapula_humerus is None else \
             np.ascontiguousarray(np.broadcast_to(np.asarray(R_scapula_humerus, dtype=float), L.shape[:-1] + (3, 3))
                                  ).reshape(-1, 3, 3)
-        fa, fp = fibre_factors(flat, R, k["G"], self.slack, k["h2"], k["straight"], self.weight, k["inv_opt"], k["M"],
-                               self.curves == "millard_2012", k["x"], k["a"], k["x_p"], k["p"], k["thelen"])
+        fa, fp = self.factors_rows(flat, R)
         return fa.reshape(L.shape), fp.reshape(L.shape)
 
     def factors_rows(self, lengths, R):

@@ -56,7 +56,7 @@ class _One:
         triples, or (1, M, 3) arrays): the fields of ``core._Paths``, length (M,), wrapped (M,), moments r x d and lines
         of action in the glenoid frame (1, M, 3), A (3, M), C (3, M), the lines' anterior and
         superior angles (1, M), the two rotations (1, 3, 3)."""
-        R, G = np.array(R_sh)[None], np.array(R_gh)[None]
+        R, G = _One.as_matrices(R_sh), _One.as_matrices(R_gh)
         o = np.asarray(origins_s, dtype=float)
         length, wrapped, dg, mom, A, C, ap, si = kernel_paths(R, G, o if o.ndim == 3 else o[None],
                                                               np.asarray(insertions, dtype=float)[None], centre,
@@ -128,11 +128,6 @@ class _One:
         a, feasible, demand, resid, solves = solve(st, act, resid, A, D, H[0], h[0])
         return a, np.bool_(feasible), np.array(demand), resid, solves
 
-    @staticmethod
-    def as_matrix(R):
-        """A matrix in rows as the model's array functions take it: the rows (or (N, 3, 3))."""
-        return R
-
 
 class _Many:
     """N samples: (N, 1) columns, (N, M) arrays over the muscles."""
@@ -143,14 +138,14 @@ class _Many:
     @staticmethod
     def as_matrices(R):
         """Matrices in rows of (N, 1) columns as (N, 3, 3)."""
-        return np.ascontiguousarray(_Many.as_matrix(R))
+        return np.ascontiguousarray(np.moveaxis(np.asarray(R, dtype=float)[..., 0], -1, 0))
 
     @staticmethod
     def paths(R_sh, R_gh, origins_s, insertions, centre, radius, fmax):
         """The same for N samples (``R_sh``, ``R_gh`` rows of (N, 1) columns; ``origins_s`` and
         ``insertions`` components of (M,) or (N, M), or (N, M, 3) arrays): length and wrapped (N, M), the moments and
         lines of action (N, M, 3), A and C (N, 3, M), the angles (N, M), the rotations (N, 3, 3)."""
-        R, G = np.ascontiguousarray(_Many.as_matrix(R_sh)), np.ascontiguousarray(_Many.as_matrix(R_gh))
+        R, G = _Many.as_matrices(R_sh), _Many.as_matrices(R_gh)
         length, wrapped, dg, mom, A, C, ap, si = kernel_paths(R, G, _points(origins_s), _points(insertions), centre,
                                                               radius, fmax)
         return length, wrapped, mom, dg, A, C, ap, si, R, G
@@ -209,10 +204,6 @@ class _Many:
         for i, k in enumerate(todo.tolist()):
             act[k], feasible[k], demand[k], resid[k], extra[k] = solve(st, act[k], resid[k], A[k], D[k], H[i], h[i])
         return act, feasible, demand, resid, extra
-
-    @staticmethod
-    def as_matrix(R):
-        return np.moveaxis(np.asarray(R, dtype=float)[..., 0], -1, 0)
 
 
 #: the form of one sample

@@ -66,7 +66,7 @@ _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 KKT_SLACK = 1e-9
 #: a 3x3 Gram matrix counts as singular below this determinant relative to its mean diagonal cubed
 SINGULAR_DET = 1e-12
-#: steps of the exact active-set searches of the constrained and capacity problems before DAQP takes over
+#: steps of the constrained problem's exact active-set search before DAQP takes over
 REGION_SEARCH_STEPS = 40
 
 
@@ -105,8 +105,9 @@ class LoadSharingSolver:
         # 0.7 ms, more than a whole sample)
         self._qp_setup = (rows, indices, indptr, settings)
         self._qp = None
-        self._active = None  # active set (lower, upper) of the last bounded solve
-        # the same as boolean masks, for the compiled exact solutions (.compiled.share_exact)
+        # the warm start: the active set of the last bounded solve as boolean masks (lower,
+        # upper), used by the compiled exact solutions (.compiled.share_exact) when _warm
+        self._warm = False
         self._lo, self._up = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
         self.osqp_solves = 0  # OSQP solves so far (for benchmarks)
         # best effort (DAQP): box bounds as simple bounds, then the moment rows as ranges
@@ -124,7 +125,9 @@ class LoadSharingSolver:
         """The warm start's active set, (lower, upper) index tuples of the last bounded solve, or
         None. Assigning one saved earlier makes the next solves start from it (a stream's
         snapshot and restore); OSQP's iterates are not part of it."""
-        return self._active
+        if not self._warm:
+            return None
+        return tuple(np.flatnonzero(self._lo).tolist()), tuple(np.flatnonzero(self._up).tolist())
 
     @active_set.setter
     def active_set(self, value):
@@ -132,7 +135,7 @@ class LoadSharingSolver:
                                       and all(isinstance(x, tuple) for x in value)):
             raise ValueError(f"active_set must be None or (lower, upper) tuples of indices, got {value!r}")
         if value is None:
-            self._active = None
+            self._warm = False
             return
         lo, up = np.zeros(self.n, dtype=bool), np.zeros(self.n, dtype=bool)
         lo[list(value[0])] = True
@@ -140,13 +143,12 @@ class LoadSharingSolver:
         self._set_active(lo, up)
 
     def _set_active(self, lower, upper):
-        """The warm start from masks: kept as masks and as ascending index tuples."""
-        self._lo, self._up = lower, upper
-        self._active = (tuple(np.flatnonzero(lower).tolist()), tuple(np.flatnonzero(upper).tolist()))
+        """The warm start from the masks of an active set."""
+        self._lo, self._up, self._warm = lower, upper, True
 
     def reset(self):
         """Forget the warm start: the active set and OSQP's iterates (OSQP stays set up)."""
-        self._active = None
+        self._warm = False
         self.osqp_solves = 0
         if self._qp is not None:
             self._qp.warm_start(x=np.zeros(self.n), y=np.zeros(3 + self.n))
@@ -226,7 +228,7 @@ class LoadSharingSolver:
         # the active set it suggests and the exact search from there (.compiled.share_exact).
         # Each is accepted only if it passes the KKT test, so it is the unique optimum; with no
         # bound active it is the closed form itself.
-        code, a, status, r, lo, up = share_exact(A, D, self._lo, self._up, self._active is not None, tol, KKT_SLACK,
+        code, a, status, r, lo, up = share_exact(A, D, self._lo, self._up, self._warm, tol, KKT_SLACK,
                                                  SINGULAR_DET)
         if code == 1:
             return LoadSharingResult(a, SolveStatus(status), r, 0)
@@ -258,7 +260,7 @@ class LoadSharingSolver:
                 if r <= tol:
                     return LoadSharingResult(x, SolveStatus.BOUNDED, r, solves)
         # Best effort: least stress among the forces reaching D* (lexicographic, unique).
-        self._active = None
+        self._warm = False
         solves += 1
         x = self._least_stress(A, D_star, 1e-9 * (1.0 + np.abs(D_star)))
         if x is None:
@@ -497,8 +499,8 @@ class RegionLoadSharing:
         self._c_sense = np.r_[np.zeros(n), np.full(3, 5), np.zeros(k)].astype(np.int32)
         self._pen = {}
         # the constrained problem's working set (bounds at 0, at 1, polygon faces held) of the
-        # last solve, where the exact search (.compiled.region_exact) starts
-        self._lo, self._up, self._faces = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(k, dtype=bool)
+        # last solve, where the exact search (.compiled.exact_qp) starts
+        self.reset()
         self._zeros, self._ones = np.zeros(n), np.ones(n)
 
     @property
