@@ -112,3 +112,94 @@ def test_warm_up_loads_the_stages_and_changes_no_result():
     seconds = model.warm_up()
     assert 0.0 < seconds < 60.0
     np.testing.assert_array_equal(run(model), before)
+
+
+def _daqp_ineq(h, N, b, meq, **settings):
+    """min sum h x^2 / 2, N[:meq] x = b[:meq], N[meq:] x >= b[meq:], with DAQP."""
+    m = N.shape[0]
+    bu = np.r_[b[:meq], np.full(m - meq, 1e30)]
+    sense = np.r_[np.full(meq, 5), np.zeros(m - meq)].astype(np.int32)
+    x, _, flag, _ = daqp.solve(np.diag(h), np.zeros(len(h)), N, bu, b.copy(), sense, **settings)
+    return x, flag
+
+
+def test_dual_method_finds_the_qp_optimum_with_dependent_rows_and_detects_infeasibility():
+    # Goldfarb-Idnani from a cold start (compiled.dual_qp) against DAQP: weights over six decades,
+    # three equalities, bounds and general rows, with repeated and redundant rows among them
+    from shoulder_ros.model.compiled import dual_qp  # noqa: PLC0415
+    n = 12
+    solved = 0
+    for trial in range(300):
+        h = 10.0 ** RNG.uniform(-6, 0, n)
+        E = RNG.normal(size=(3, n))
+        G = np.vstack([np.eye(n), RNG.normal(size=(8, n))])
+        G = np.vstack([G, G[RNG.integers(0, len(G), 4)], G[:2] + G[2:4]])  # repeated and dependent rows
+        x0 = RNG.uniform(0.0, 1.0, n)
+        g = G @ x0 - RNG.uniform(0.0, 0.3, len(G)) * (RNG.uniform(size=len(G)) < 0.6)  # some rows active at x0
+        N, b = np.vstack([E, G]), np.r_[E @ x0, g]
+        status, x, steps, held = dual_qp(h, N, b, 3, 1e-12, 500)
+        ref, flag = _daqp_ineq(h, N, b, 3, primal_tol=1e-12, dual_tol=1e-12)
+        assert flag == 1 and status == 0, (trial, status, flag)
+        solved += 1
+        np.testing.assert_allclose(x, ref, rtol=1e-6, atol=1e-8)
+        assert np.abs(E @ x - E @ x0).max() < 1e-9 and (G @ x - g).min() > -1e-9
+        assert held[:3].all() and np.linalg.matrix_rank(N[held]) == held.sum()  # independent rows held
+    assert solved == 300
+    # infeasible: x_0 >= 1 and x_0 + x_1 <= 0.5 with x_1 >= 0
+    h = np.ones(3)
+    N = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [-1.0, -1.0, 0.0], [0.0, 1.0, 0.0]])
+    b = np.array([0.2, 1.0, -0.5, 0.0])
+    assert dual_qp(h, N, b, 1, 1e-12, 500)[0] == 1
+    assert _daqp_ineq(h, N, b, 1)[1] != 1
+
+
+def _capacity_problems(n_samples):
+    """The capacity problems (A, D, C, f0g, fibres) of a stream of the default preset."""
+    from shoulder_ros.model import ShoulderModel  # noqa: PLC0415
+    from shoulder_ros.model.stream import DEFAULT_JOINT_NAMES, StabilityStream  # noqa: PLC0415
+    from shoulder_ros.motions import varied_motion  # noqa: PLC0415
+
+    model = ShoulderModel.from_config()
+    stream = StabilityStream(model)
+    t, q = varied_motion(n_samples, 1000.0, seed=5)
+    got = []
+    for tk, qk in zip(t, q):
+        stream.process(int(tk * 1e9) + 10**9, list(DEFAULT_JOINT_NAMES), list(qk))
+        last = stream.solver_state.cap_last
+        if last is not None and (not got or last is not got[-1]):
+            got.append(last)
+    return model, got
+
+
+def test_capacity_is_the_qp_optimum_and_independent_of_the_working_set():
+    # compiled.capacity_used (exact search from the last working set, else the dual method and the
+    # search from its answer) against DAQP with tight tolerances, and the same bits from any start
+    from shoulder_ros.model.compiled import capacity_used  # noqa: PLC0415
+    from shoulder_ros.model.core import CAPACITY_MAX  # noqa: PLC0415
+    model, problems = _capacity_problems(1500)
+    n = len(model.muscle_names)
+    assert len(problems) > 1000
+    warm = np.zeros((3, n + 2), dtype=bool)
+    out, status = np.empty(1), np.empty(1, dtype=np.int64)
+    seen = np.zeros(5, dtype=int)
+    for A, D, C, f0g, (fa, fp) in problems:
+        args = (A[None], D[None], C[None], f0g[None], fa, fp, model._cap_rows, model._cap_bounds, model._cap_bounds0,
+                model._cap_params)
+        capacity_used(*args, warm, out, status)
+        s, code = float(out[0]), int(status[0])
+        seen[code] += 1
+        cold = np.zeros_like(warm)
+        out2, status2 = np.empty(1), np.empty(1, dtype=np.int64)
+        capacity_used(*args, cold, out2, status2)
+        assert out2[0] == s  # bit for bit, whichever working set it started from
+        assert code == 1 or np.array_equal(cold, warm)  # the optimum's working set (kept when infeasible)
+        Ac, bu, bl = model._cap_A.copy(), model._cap_bu.copy(), model._cap_bl.copy()
+        model._capacity_fill(Ac, bu, bl, A, D, C, f0g, (fa, fp))
+        x, _, flag, _ = daqp.solve(model._cap_H, model._cap_f, Ac, bu, bl, model._cap_sense, primal_tol=1e-12,
+                                   dual_tol=1e-12)
+        if code == 1:
+            assert flag != 1 and s == CAPACITY_MAX
+            continue
+        assert code in (0, 3) and flag == 1
+        assert abs(s - x[n]) <= (1e-9 if s <= 1.0 else 1e-6 * s), (s, x[n])
+    assert seen[0] > 500 and seen[1] > 0 and seen[3] > 0  # all three ways taken on this motion

@@ -70,9 +70,10 @@ def test_capacity_is_the_least_bounded_activation_keeping_the_force_inside_the_a
     s = float(r.anterior_capacity)
     assert 0.0 < s < 1.0
     model = default_model
-    # the kernel solved min s^2 + eps |a|^2 on the matrices of this sample (kept by the solver state);
-    # the same problem with s fixed just below the optimum is infeasible, just above it feasible
-    Ac, bu, bl, sense = st.cap_A.copy(), st.cap_bu.copy(), st.cap_bl.copy(), model._cap_sense.copy()
+    # the kernel solved min s^2 + eps |a|^2 on this sample's matrices (kept by the solver state);
+    # the same problem, given to DAQP, with s fixed just below the optimum is infeasible, just above it feasible
+    Ac, bu, bl, sense = model._cap_A.copy(), model._cap_bu.copy(), model._cap_bl.copy(), model._cap_sense.copy()
+    model._capacity_fill(Ac, bu, bl, *st.cap_last)
     n = len(model.muscle_names)
     H, f = model._cap_H, model._cap_f
     for scale, feasible in ((1.0 + 1e-3, True), (1.0 - 1e-2, False)):

@@ -22,7 +22,7 @@ from numba import njit
 from .stability import MIN_FORCE as _MIN_FORCE
 
 __all__ = ["wrap_paths", "kernel_paths", "kernel_results", "share_exact", "refine_active_set", "residual", "exact_qp",
-           "fibre_factors", "capacity_fill", "region_rows", "region_demand", "girdle_origins"]
+           "fibre_factors", "capacity_fill", "capacity_used", "dual_qp", "region_rows", "region_demand", "girdle_origins"]
 
 
 @njit(cache=True, nogil=True)
@@ -917,6 +917,289 @@ def exact_qp(E, e0, G, g0, lb, ub, winv, lower, upper, faces, tol, slack, max_it
         else:
             fa[which] = True
     return False, x, lo, up, fa
+
+
+# -- a dual active-set QP (Goldfarb and Idnani 1983): the capacity problem ---------------------
+
+@njit(cache=True, nogil=True)
+def _givens(a, b):
+    """(c, s, rho): the rotation taking (a, b) to (rho, 0)."""
+    rho = math.hypot(a, b)
+    if rho == 0.0:
+        return 1.0, 0.0, 0.0
+    return a / rho, b / rho, rho
+
+
+@njit(cache=True, nogil=True)
+def _rotate_columns(J, k, c, s):
+    """Columns k, k + 1 of J turned by (c, s): J[:, k] c + J[:, k + 1] s, -J[:, k] s + J[:, k + 1] c."""
+    for i in range(J.shape[0]):
+        x, y = J[i, k], J[i, k + 1]
+        J[i, k] = c * x + s * y
+        J[i, k + 1] = -s * x + c * y
+
+
+@njit(cache=True, nogil=True)
+def _directions(J, R, N, nz, cnt, p, q, d, z, r):
+    """For row p of N (its nonzeros ``nz[p, :cnt[p]]``) and q held rows: d = J^T N_p, the
+    primal direction z = J[:, q:] d[q:], the dual direction r = R[:q, :q]^-1 d[:q]; returns
+    (|d[q:]|^2 = N_p . z, |d|^2)."""
+    n = J.shape[0]
+    dn = 0.0
+    for k in range(n):
+        t = 0.0
+        for c in range(cnt[p]):
+            i = nz[p, c]
+            t += J[i, k] * N[p, i]
+        d[k] = t
+        dn += t * t
+    zz = 0.0
+    for k in range(q, n):
+        zz += d[k] * d[k]
+    for i in range(n):
+        t = 0.0
+        for k in range(q, n):
+            t += J[i, k] * d[k]
+        z[i] = t
+    for k in range(q - 1, -1, -1):
+        t = d[k]
+        for l in range(k + 1, q):
+            t -= R[k, l] * r[l]
+        r[k] = t / R[k, k]
+    return zz, dn
+
+
+@njit(cache=True, nogil=True)
+def _add_row(J, R, d, q):
+    """Hold one more row (d = J^T N_p from :func:`_directions`): d[q + 1:] rotated into d[q]
+    (J's columns with it), then d[:q + 1] is R's column q."""
+    for k in range(J.shape[0] - 1, q, -1):
+        c, s, rho = _givens(d[k - 1], d[k])
+        d[k - 1], d[k] = rho, 0.0
+        _rotate_columns(J, k - 1, c, s)
+    for k in range(q + 1):
+        R[k, q] = d[k]
+
+
+@njit(cache=True, nogil=True)
+def _drop_row(J, R, act, u, q, kd):
+    """Release the held row at position kd of q: R's later columns shifted left, its triangle
+    restored by rotations of rows (J's columns with them)."""
+    for k in range(kd, q - 1):
+        act[k] = act[k + 1]
+        u[k] = u[k + 1]
+        for l in range(k + 2):
+            R[l, k] = R[l, k + 1]
+    q -= 1
+    for k in range(kd, q):
+        c, s, rho = _givens(R[k, k], R[k + 1, k])
+        R[k, k], R[k + 1, k] = rho, 0.0
+        for l in range(k + 1, q):
+            y0, y1 = R[k, l], R[k + 1, l]
+            R[k, l] = c * y0 + s * y1
+            R[k + 1, l] = -s * y0 + c * y1
+        _rotate_columns(J, k, c, s)
+
+
+@njit(cache=True, nogil=True)
+def dual_qp(h, N, b, meq, tol, max_iter):
+    """min sum h_i x_i^2 / 2 subject to N[:meq] x = b[:meq] and N[meq:] x >= b[meq:] (h > 0),
+    by the dual active-set method of Goldfarb and Idnani (1983, Math. Programming 27:1), from
+    the unconstrained minimum x = 0 with no warm start: the steps, and so the answer's rounding,
+    depend on the problem alone.
+
+    The equalities are held first. Then each step takes the most violated inequality (by more
+    than ``tol`` times its row's norm) and moves towards it; a held inequality whose multiplier
+    would turn negative on the way is released first. The held rows' normals are kept
+    factored, J^T N_held = [R; 0] with J = H^-1/2 Q, and updated by plane rotations; rows are
+    read by their nonzeros. Returns (status, x, steps): status 0 solved (x the unique
+    optimum), 1 infeasible, 2 not solved (an equality dependent on the others, or more than
+    ``max_iter`` steps): the caller then uses a QP solver; the rows held at the end (m,) bool.
+    """
+    m, n = N.shape
+    x = np.zeros(n)
+    J = np.zeros((n, n))
+    R = np.zeros((n, n))
+    d, z, r, u = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    act = np.empty(n, dtype=np.int64)
+    held = np.zeros(m, dtype=np.bool_)
+    nz = np.empty((m, n), dtype=np.int64)
+    cnt = np.zeros(m, dtype=np.int64)
+    norm = np.zeros(m)
+    for i in range(m):
+        for j in range(n):
+            if N[i, j] != 0.0:
+                nz[i, cnt[i]] = j
+                cnt[i] += 1
+                norm[i] += N[i, j] * N[i, j]
+        norm[i] = math.sqrt(norm[i])
+    for i in range(n):
+        J[i, i] = 1.0 / math.sqrt(h[i])
+    q = 0
+    steps = 0
+    for p in range(meq):
+        zz, dn = _directions(J, R, N, nz, cnt, p, q, d, z, r)
+        if not zz > 1e-20 * dn:
+            return 2, x, steps, held
+        t = b[p]
+        for j in range(n):
+            t -= N[p, j] * x[j]
+        t /= zz
+        for j in range(n):
+            x[j] += t * z[j]
+        for k in range(q):
+            u[k] -= t * r[k]
+        _add_row(J, R, d, q)
+        act[q], u[q] = p, t
+        held[p] = True
+        q += 1
+    while True:
+        p, worst = -1, tol
+        for i in range(meq, m):
+            if held[i] or norm[i] == 0.0:
+                continue
+            t = b[i]
+            for c in range(cnt[i]):
+                t -= N[i, nz[i, c]] * x[nz[i, c]]
+            if t > worst * norm[i]:
+                p, worst = i, t / norm[i]
+        if p < 0:
+            return 0, x, steps, held
+        up = 0.0  # row p's multiplier
+        while True:
+            steps += 1
+            if steps > max_iter:
+                return 2, x, steps, held
+            zz, dn = _directions(J, R, N, nz, cnt, p, q, d, z, r)
+            t2, kd = np.inf, -1  # the first held inequality whose multiplier reaches zero
+            for k in range(meq, q):
+                if r[k] > 0.0 and u[k] / r[k] < t2:
+                    t2, kd = u[k] / r[k], k
+            full = zz > 1e-20 * dn
+            if full:
+                t1 = b[p]
+                for c in range(cnt[p]):
+                    t1 -= N[p, nz[p, c]] * x[nz[p, c]]
+                t1 /= zz
+                full = t1 <= t2
+                t = min(t1, t2)
+                for j in range(n):
+                    x[j] += t * z[j]
+            elif kd < 0:
+                return 1, x, steps, held
+            else:
+                t = t2
+            for k in range(q):
+                u[k] -= t * r[k]
+            up += t
+            if full:
+                _add_row(J, R, d, q)
+                act[q], u[q] = p, up
+                held[p] = True
+                q += 1
+                break
+            held[act[kd]] = False
+            _drop_row(J, R, act, u, q, kd)
+            q -= 1
+
+
+@njit(cache=True, nogil=True)
+def capacity_used(A, D, C, f0g, fa, fp, rows_, bounds, bounds0, params, ws, out, status):
+    """The anterior capacity used of N samples, in order (``core.ShoulderModel._capacity_stage``):
+    the least s such that activations 0 <= a_j <= s balance the arm (A a = D) and keep the
+    contact force compressive and inside the anterior limit: min s^2 + eps |a|^2, s <= ``s_max``,
+    on the rows :func:`capacity_fill` writes.
+
+    ``params``: (s_max, eps, the rows' tolerance, the KKT slack, the search's steps).
+
+    Each sample: the exact active-set search (:func:`exact_qp`) from the working set ``ws``
+    (3, n + 2) bool, updated in place: the variables at their lower and upper bounds (rows 0
+    and 1, n + 1 used), the rows s - a_j >= 0 and the two limits held (row 2): the last
+    sample's. Where the search does not end, the dual method from a cold start
+    (:func:`dual_qp`), then the search again from the rows it holds, so that the answer is
+    computed on the optimum's working set whichever way it was found. Writes ``out`` (N,), s,
+    and ``status`` (N,): 0 found by the search, 1 no forces within s_max can do it (s =
+    s_max), 2 not solved (s = nan: the caller uses a QP solver), 3 found by the search after
+    the dual method, 4 the dual method's own solution.
+    """
+    s_max, eps, tol, slack, max_iter = params[0], params[1], params[2], params[3], int(params[4])
+    N, _, n = A.shape
+    nv = n + 1
+    m = 3 + nv + 1 + n + 2
+    # the dual method's rows: A a = D; a_j >= 0; s >= 0; -s >= -s_max; s - a_j >= 0; the limits
+    Nr = np.zeros((m, nv))
+    b = np.zeros(m)
+    h = np.full(nv, eps)
+    h[n] = 1.0
+    # the search's: E x = D; G x >= g (s - a_j >= 0, the limits); 0 <= x <= (inf, s_max)
+    G = np.zeros((n + 2, nv))
+    g = np.zeros(n + 2)
+    lb = np.zeros(nv)
+    ub = np.full(nv, 1e30)
+    ub[n] = s_max
+    winv = np.full(nv, 1.0 / eps)
+    winv[n] = 1.0
+    for j in range(n):
+        Nr[3 + j, j] = 1.0
+        Nr[5 + n + j, j] = -1.0
+        Nr[5 + n + j, n] = 1.0
+        G[j, j] = -1.0
+        G[j, n] = 1.0
+    Nr[3 + n, n] = 1.0
+    Nr[4 + n, n] = -1.0
+    b[4 + n] = -s_max
+    Ac = np.zeros((1, 3 + n + 2, nv))
+    bu = np.zeros((1, 2 * n + 6))
+    bl = np.zeros((1, 2 * n + 6))
+    lo, up, fc = ws[0, :nv].copy(), ws[1, :nv].copy(), ws[2].copy()
+    for k in range(N):
+        status[k] = 0
+        capacity_fill(A[k:k + 1], D[k:k + 1], C[k:k + 1], f0g[k:k + 1], None if fa is None else fa[k:k + 1],
+                      None if fp is None else fp[k:k + 1], rows_, bounds, bounds0, Ac, bu, bl)
+        E = Ac[0, :3]
+        e = bu[0, n + 1:n + 4]
+        for i in range(2):
+            for j in range(nv):
+                G[n + i, j] = Ac[0, 3 + n + i, j]
+            g[n + i] = bl[0, 2 * n + 4 + i]
+        found, x, lo2, up2, fc2 = exact_qp(E, e, G, g, lb, ub, winv, lo, up, fc, tol, slack, max_iter)
+        if not found:
+            for i in range(3):
+                for j in range(nv):
+                    Nr[i, j] = E[i, j]
+                b[i] = e[i]
+            for i in range(2):
+                for j in range(nv):
+                    Nr[m - 2 + i, j] = G[n + i, j]
+                b[m - 2 + i] = g[n + i]
+            st, xd, _, held = dual_qp(h, Nr, b, 3, tol, max_iter)
+            status[k] = st
+            if st == 1:
+                out[k] = s_max
+                continue
+            if st == 2:
+                out[k] = np.nan
+                continue
+            for j in range(nv):
+                lo[j] = held[3 + j]
+                up[j] = False
+            for j in range(n):
+                fc[j] = held[5 + n + j]
+            up[n] = held[4 + n]
+            fc[n] = held[m - 2]
+            fc[n + 1] = held[m - 1]
+            found, x, lo2, up2, fc2 = exact_qp(E, e, G, g, lb, ub, winv, lo, up, fc, tol, slack, max_iter)
+            if found:
+                status[k] = 3
+            else:
+                status[k] = 4
+                x = xd
+        if found:
+            lo, up, fc = lo2, up2, fc2
+        out[k] = min(max(x[n], 0.0), s_max)
+    ws[0, :nv] = lo
+    ws[1, :nv] = up
+    ws[2] = fc
 
 
 # -- the girdle: where the origins on the thorax and the clavicle are, per sample -------------

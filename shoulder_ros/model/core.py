@@ -23,13 +23,14 @@ import numpy as np
 from .anatomy import SCHEMA as ANATOMY_SCHEMA
 from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, anatomy_from_dict, load_anatomy
 from .config import DEFAULT_MODEL_FILE, Settings, load_model_file, preset_file
-from .compiled import capacity_fill, girdle_origins, kernel_results, region_demand, region_rows, residual
+from .compiled import capacity_fill, capacity_used, girdle_origins, kernel_results, region_demand, region_rows, residual
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import FlexedArm, flexed_hand_point, force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm, girdle_of
 from .fibres import default_fibres_file, load_fibres
 from .rhythm import _centre_constants, rhythm_from_settings
-from .loadsharing import LoadSharingSolver, RegionLoadSharing, SolveStatus, solve_in_order, solve_many
+from .loadsharing import (KKT_SLACK, REGION_SEARCH_STEPS, LoadSharingSolver, RegionLoadSharing, SolveStatus,
+                          solve_in_order, solve_many)
 from .rotations import (angular_velocity_from_yxy, axis_rotation, matrix_from_yxy, partial_velocities, yxy_from_matrix,
                         SINGULAR_SIN, yxy_matrix_rows, yxy_rates_rows)
 from .stability import RIM_TOLERANCE, StabilityMonitor, StabilityState, monitored, region_polygon
@@ -220,6 +221,9 @@ CAPACITY_MAX = 10.0
 #: Weight of the forces' squares in the capacity problem (makes it a strictly convex QP; the
 #: capacity found is then larger than the exact linear-programme value by a negligible amount).
 CAPACITY_EPS = 1e-6
+#: How far a row of the capacity problem may be missed by its exact solution, per unit norm of
+#: the row (body weights for the limits, activations for the bounds).
+CAPACITY_TOL = 1e-12
 
 
 def _floats3(x, name):
@@ -299,6 +303,11 @@ class SolverState:
         self.solver = LoadSharingSolver(n)
         self.region = RegionLoadSharing(n, s.region_sides, s.penalty_weight)
         self.cap_A, self.cap_bu, self.cap_bl = model._cap_A.copy(), model._cap_bu.copy(), model._cap_bl.copy()
+        #: the capacity problem's working set (.compiled.capacity_used), the last sample's
+        self.cap_set = np.zeros((3, n + 2), dtype=bool)
+        self.cap_out, self.cap_status = np.empty(1), np.empty(1, dtype=np.int64)
+        #: the last capacity problem's inputs (A, D, C, f0g, fibres), as the kernel gave them
+        self.cap_last = None
         self.mp_cache = (None, None)  # (hand load or (load, elbow), mass properties)
         self.elbow_cache = (None, None, None)  # (flexion, insertion rows, hand point)
         #: batch load sharing sample by sample in order with :attr:`solver` (its warm start),
@@ -319,20 +328,26 @@ class SolverState:
         """
         self.solver.reset()
         self.region.reset()
+        self.cap_set[:] = False
         self.in_order = False
         self.record = None
 
     @property
     def warm_start(self):
         """The load sharing's warm starts, which change no result, only how fast it is found:
-        (the paper solve's active set, the constrained problem's working set). Assigning one
-        saved earlier makes the next solves start from it (a stream's snapshot and restore, a
-        solver process taking over)."""
-        return self.solver.active_set, self.region.working_set
+        (the paper solve's active set, the constrained problem's working set, the capacity
+        problem's working set). Assigning one saved earlier makes the next solves start from it
+        (a stream's snapshot and restore, a solver process taking over)."""
+        return self.solver.active_set, self.region.working_set, self.cap_set.copy()
 
     @warm_start.setter
     def warm_start(self, value):
-        self.solver.active_set, self.region.working_set = value
+        active, region, capacity = value
+        capacity = np.array(capacity, dtype=bool)
+        if capacity.shape != self.cap_set.shape:
+            raise ValueError(f"the capacity working set must be a mask of shape {self.cap_set.shape}")
+        self.solver.active_set, self.region.working_set = active, region
+        self.cap_set[:] = capacity
 
     @property
     def osqp_solves(self) -> int:
@@ -1090,13 +1105,13 @@ class ShoulderModel:
         self._cap_rows = np.array([[-1.0, 0.0, -bsa_a], [0.0, 0.0, -1.0]]) / bw
         self._cap_bounds = np.array([[1.0, 0.0], [0.0, 0.0], [bsa_a, 1.0]]) / bw
         self._cap_bounds0 = np.array([0.0, self._min_compression / bw])
+        self._cap_params = np.array([CAPACITY_MAX, CAPACITY_EPS, CAPACITY_TOL, KKT_SLACK, REGION_SEARCH_STEPS])
 
     def _capacity_stage(self, st, A, D, C, f0g, fibres=None):
         """Anterior stability capacity used: (fraction, feasible, solves), of the samples' shape.
 
-        One sample (A, C (3, n), D, f0g (3,), fibres (n,) each) or many (a leading sample axis
-        on all): the rows and bounds of every sample written at once (:meth:`_capacity_fill`;
-        one sample in the state's work arrays), then one DAQP solve per sample.
+        One sample (A, C (3, n), D, f0g (3,), fibres (1, n) each) or many (a leading sample axis
+        on all), in order, in one compiled call (:func:`.compiled.capacity_used`).
 
         ``fibres``: (active factors, passive forces p as fractions of the maximal forces) of the
         muscles at their current lengths, (N, n) each, N = 1 for one sample
@@ -1108,24 +1123,39 @@ class ShoulderModel:
         the contact force f = C a + f0 compressive by at least the valid-estimate minimum and
         inside the anterior limit of the stability region (anterior angle <= the anterior
         balance stability angle: f_x <= tan(bsa_a) (-f_z)). s <= 1 means the muscles can do it
-        within their maximal forces. Solved as the strictly convex QP min s^2 + eps |a|^2 with
-        DAQP (:meth:`_capacity_solve`); s is clipped at CAPACITY_MAX, which is also the answer
-        when no forces at all can do it.
+        within their maximal forces. Solved as the strictly convex QP min s^2 + eps |a|^2: the
+        exact active-set search from the last sample's working set, else the dual active-set
+        method from a cold start and the search from its answer, so the unique optimum computed
+        on its own working set; DAQP (:meth:`_capacity_solve`, the one QP solver call counted)
+        only where neither ends. s is clipped at CAPACITY_MAX, which is also the answer when no
+        forces at all can do it.
         """
         lead = A.shape[:-2]
+        st.cap_last = (A, D, C, f0g, fibres)
+        fa, fp = (None, None) if fibres is None else fibres
         if not lead:  # one sample: the state's work arrays
-            self._capacity_fill(st.cap_A, st.cap_bu, st.cap_bl, A, D, C, f0g, fibres)
-            s, solves = self._capacity_solve(st, st.cap_A, st.cap_bu, st.cap_bl)
-            return s, np.bool_(s <= 1.0), solves
-        Ac = np.empty(lead + self._cap_A.shape)
-        bu = np.empty(lead + self._cap_bu.shape)
-        bl = np.empty(lead + self._cap_bl.shape)
-        Ac[:], bu[:], bl[:] = self._cap_A, self._cap_bu, self._cap_bl
-        self._capacity_fill(Ac, bu, bl, A, D, C, f0g, fibres)
-        got = [self._capacity_solve(st, a, u, lo) for a, u, lo in
-               zip(Ac.reshape((-1,) + Ac.shape[-2:]), bu.reshape(-1, bu.shape[-1]), bl.reshape(-1, bl.shape[-1]))]
-        frac = np.array([x[0] for x in got]).reshape(lead)
-        return frac, frac <= 1.0, np.array([x[1] for x in got], dtype=np.int64).reshape(lead)
+            out, status = st.cap_out, st.cap_status
+            capacity_used(A[None], D[None], C[None], f0g[None], fa, fp, self._cap_rows, self._cap_bounds,
+                          self._cap_bounds0, self._cap_params, st.cap_set, out, status)
+            if status[0] == 2:
+                self._capacity_fill(st.cap_A, st.cap_bu, st.cap_bl, A, D, C, f0g, fibres)
+                s, solves = self._capacity_solve(st, st.cap_A, st.cap_bu, st.cap_bl)
+                return s, np.bool_(s <= 1.0), solves
+            s = float(out[0])
+            return s, np.bool_(s <= 1.0), 0
+        k = int(np.prod(lead))
+        A, D, C, f0g, fa, fp = (None if x is None else np.ascontiguousarray(x).reshape((k,) + x.shape[len(lead):])
+                                for x in (A, D, C, f0g, fa, fp))
+        out, status = np.empty(k), np.empty(k, dtype=np.int64)
+        capacity_used(A, D, C, f0g, fa, fp, self._cap_rows, self._cap_bounds, self._cap_bounds0, self._cap_params,
+                      st.cap_set, out, status)
+        solves = np.zeros(k, dtype=np.int64)
+        for i in np.flatnonzero(status == 2):  # DAQP where the compiled solves did not end
+            Ac, bu, bl = self._cap_A.copy(), self._cap_bu.copy(), self._cap_bl.copy()
+            self._capacity_fill(Ac, bu, bl, A[i], D[i], C[i], f0g[i], None if fa is None else (fa[i:i + 1], fp[i:i + 1]))
+            out[i], solves[i] = self._capacity_solve(st, Ac, bu, bl)
+        frac = out.reshape(lead)
+        return frac, frac <= 1.0, solves.reshape(lead)
 
     def _capacity_fill(self, Ac, bu, bl, A, D, C, f0g, fibres):
         """Write the sample-dependent rows and bounds of the capacity problem into ``Ac``, ``bu``,
