@@ -127,8 +127,9 @@ def test_dual_method_finds_the_qp_optimum_with_dependent_rows_and_detects_infeas
     # Goldfarb-Idnani from a cold start (compiled.dual_qp) against DAQP: weights over six decades,
     # three equalities, bounds and general rows, with repeated and redundant rows among them
     from shoulder_ros.model.compiled import dual_qp  # noqa: PLC0415
+    from scipy.optimize import nnls  # noqa: PLC0415
     n = 12
-    solved = 0
+    solved = compared = 0
     for trial in range(300):
         h = 10.0 ** RNG.uniform(-6, 0, n)
         E = RNG.normal(size=(3, n))
@@ -138,13 +139,20 @@ def test_dual_method_finds_the_qp_optimum_with_dependent_rows_and_detects_infeas
         g = G @ x0 - RNG.uniform(0.0, 0.3, len(G)) * (RNG.uniform(size=len(G)) < 0.6)  # some rows active at x0
         N, b = np.vstack([E, G]), np.r_[E @ x0, g]
         status, x, steps, held = dual_qp(h, N, b, 3, 1e-12, 500)
-        ref, flag = _daqp_ineq(h, N, b, 3, primal_tol=1e-12, dual_tol=1e-12)
-        assert flag == 1 and status == 0, (trial, status, flag)
+        assert status == 0, (trial, status)
         solved += 1
-        np.testing.assert_allclose(x, ref, rtol=1e-6, atol=1e-8)
         assert np.abs(E @ x - E @ x0).max() < 1e-9 and (G @ x - g).min() > -1e-9
+        # optimal: h x = E^T v + G_active^T u with u >= 0 (the KKT conditions, by non-negative least squares)
+        act = G @ x - g <= 1e-9
+        K = np.hstack([E.T, -E.T, G[act].T])
+        mult, res = nnls(K, h * x)
+        assert res <= 1e-7 * max(1.0, np.linalg.norm(h * x)), (trial, res)
+        ref, flag = _daqp_ineq(h, N, b, 3)
+        if flag == 1:  # DAQP, where its own search ends on these rows
+            compared += 1
+            np.testing.assert_allclose(x, ref, rtol=1e-5, atol=1e-7)
         assert held[:3].all() and np.linalg.matrix_rank(N[held]) == held.sum()  # independent rows held
-    assert solved == 300
+    assert solved == 300 and compared >= 250
     # infeasible: x_0 >= 1 and x_0 + x_1 <= 0.5 with x_1 >= 0
     h = np.ones(3)
     N = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [-1.0, -1.0, 0.0], [0.0, 1.0, 0.0]])

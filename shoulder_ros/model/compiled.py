@@ -22,7 +22,8 @@ from numba import njit
 from .stability import MIN_FORCE as _MIN_FORCE
 
 __all__ = ["wrap_paths", "kernel_paths", "kernel_results", "share_exact", "refine_active_set", "residual", "exact_qp",
-           "fibre_factors", "capacity_fill", "capacity_used", "dual_qp", "region_rows", "region_demand", "girdle_origins"]
+           "fibre_factors", "capacity_fill", "capacity_used", "dual_qp", "region_rows", "region_demand", "region_in_order",
+           "girdle_origins"]
 
 
 @njit(cache=True, nogil=True)
@@ -600,22 +601,22 @@ def _interp(x, xp, fp, left, right):
 
 
 @njit(cache=True, nogil=True)
-def fibre_factors(lengths, R, G, slack, h2, straight, weight, inv_opt, member, millard, x, a, xp, p, thelen):
+def fibre_factors(lengths, R, Gi, Gv, slack, h2, straight, weight, inv_opt, member, millard, x, a, xp, p, thelen):
     """(active factor, passive force / maximal force) of every muscle, (N, M) each
     (:meth:`.fibres.MuscleFibres.factors`).
 
-    ``lengths`` (N, M) path lengths [m]; ``R`` (N, 3, 3) R_scapula_humerus; ``G`` (M + 91, L):
-    each reference line's muscle-tendon length from [lengths, 1, r, r r^T] (r the row-major
-    rotation); per line: tendon slack [m], squared fibre height [m^2], 1 for a line without
+    ``lengths`` (N, M) path lengths [m]; ``R`` (N, 3, 3) R_scapula_humerus; ``Gi``, ``Gv``
+    (L, K): each reference line's muscle-tendon length from the features [lengths, 1, r, r r^T]
+    (r the row-major rotation), as the indices of its nonzero coefficients, in increasing order,
+    and the coefficients (padded with index 0 and coefficient 0); per line: tendon slack [m], squared fibre height [m^2], 1 for a line without
     pennation, force weight, 1 / optimal fibre length; ``member`` (L, M) the lines of each
     muscle. Millard 2012 curves (``millard``): the tables (x, a) active and (xp, p) passive;
     Thelen 2003 otherwise, ``thelen`` = (shape factor gamma, k_PE / e0, expm1(k_PE)). The
     products are summed in order, not as NumPy's matrix products did: equal to them to rounding.
     """
     N, M = lengths.shape
-    L = G.shape[1]
-    nf = G.shape[0]
-    feat = np.empty(nf)
+    L, K = Gv.shape
+    feat = np.empty(M + 91)
     fa = np.zeros((N, M))
     fp = np.zeros((N, M))
     for n in range(N):
@@ -630,8 +631,8 @@ def fibre_factors(lengths, R, G, slack, h2, straight, weight, inv_opt, member, m
                 feat[M + 10 + 9 * u + v] = feat[M + 1 + u] * feat[M + 1 + v]
         for r in range(L):
             s = 0.0
-            for i in range(nf):
-                s += feat[i] * G[i, r]
+            for c in range(K):
+                s += feat[Gi[r, c]] * Gv[r, c]
             c = max(s - slack[r], 0.0)
             lm = math.sqrt(c * c + h2[r])
             st = straight[r]
@@ -917,6 +918,40 @@ def exact_qp(E, e0, G, g0, lb, ub, winv, lower, upper, faces, tol, slack, max_it
         else:
             fa[which] = True
     return False, x, lo, up, fa
+
+
+@njit(cache=True, nogil=True)
+def region_in_order(A, D, H, h, todo, act, k2, every, cuff, deltoid, ws, tol, slack, max_iter, start, a_out, demand,
+                    resid):
+    """The constrained problem of a batch's samples outside the region, in order, from
+    position ``start`` of ``todo`` (the samples' indices; ``H`` (K, P, M), ``h`` (K, P) their
+    rows, :func:`region_rows`): the exact search (:func:`exact_qp`, bounds [0, 1], unit
+    weights) from the working set ``ws`` (3, max(M, P)) bool, updated in place (rows: lower,
+    upper, faces), as the one-sample :meth:`.loadsharing.RegionLoadSharing.constrained` does;
+    writes each sample's solution, its demand (:func:`region_demand` against the paper
+    solution ``act``) and moment residual at its position in ``a_out`` (K, M), ``demand``
+    (K, 3), ``resid`` (K,). Stops at the first sample the search does not solve and returns
+    its position (K when all are solved), the working set left as it was before it: the caller
+    solves that one otherwise and calls again from the next.
+    """
+    K = todo.shape[0]
+    M = A.shape[2]
+    P = H.shape[1]
+    zeros, ones = np.zeros(M), np.ones(M)
+    lo, up, fa = ws[0, :M].copy(), ws[1, :M].copy(), ws[2, :P].copy()
+    for i in range(start, K):
+        k = todo[i]
+        found, a, lo2, up2, fa2 = exact_qp(A[k], D[k], H[i], h[i], zeros, ones, ones, lo, up, fa, tol, slack, max_iter)
+        if not found:
+            ws[0, :M], ws[1, :M], ws[2, :P] = lo, up, fa
+            return i
+        lo, up, fa = lo2, up2, fa2
+        for j in range(M):
+            a_out[i, j] = a[j]
+        demand[i, 0], demand[i, 1], demand[i, 2] = region_demand(a, act[k], k2, every, cuff, deltoid)
+        resid[i] = residual(A[k], a, D[k])
+    ws[0, :M], ws[1, :M], ws[2, :P] = lo, up, fa
+    return K
 
 
 # -- a dual active-set QP (Goldfarb and Idnani 1983): the capacity problem ---------------------

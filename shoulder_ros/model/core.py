@@ -23,7 +23,8 @@ import numpy as np
 from .anatomy import SCHEMA as ANATOMY_SCHEMA
 from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, anatomy_from_dict, load_anatomy
 from .config import DEFAULT_MODEL_FILE, Settings, load_model_file, preset_file
-from .compiled import capacity_fill, capacity_used, girdle_origins, kernel_results, region_demand, region_rows, residual
+from .compiled import (capacity_fill, capacity_used, girdle_origins, kernel_results, region_demand, region_in_order,
+                       region_rows, residual)
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .dynamics import FlexedArm, flexed_hand_point, force_offset, mass_properties, required_moment
 from .kinematics import ArmState, Rhythm, girdle_of
@@ -978,7 +979,52 @@ class ShoulderModel:
         todo, H, h = f.outside_region(region_rows(f.lead(act), f.lead(np.asarray(status)), f.lead(C), f.lead(f0g),
                                                   self._G, self._tol_feasible * self._body_weight, self._body_weight,
                                                   int(SolveStatus.BOUNDED)))
+        if f.batch and len(todo) and self._mode != "penalty":
+            return self._region_in_order(st, todo, act, status, resid, A, D, H, h)
         return f.solve_each(self._region_solve, st, todo, act, status, resid, A, D, H, h)
+
+    def _region_in_order(self, st, todo, act, status, resid, A, D, H, h):
+        """:meth:`_region_stage` of a batch in the constrained mode or for the demand: the
+        samples ``todo`` in order, as a stream solves them, in compiled runs
+        (:func:`.compiled.region_in_order`: the exact search from the last working set, the
+        demand, the residual); a sample the search does not solve goes through
+        :meth:`_region_solve` (DAQP) between two runs, with the working set as it stands there.
+        The same five outputs as ``forms.solve_each``."""
+        K, M, P = len(todo), act.shape[-1], H.shape[1]
+        feasible = status <= SolveStatus.BOUNDED
+        demand = np.zeros((len(act), 3))
+        extra = np.zeros(len(act), dtype=np.int64)
+        act, resid = act.copy(), np.array(resid, dtype=float)
+        a_run, dem_run, res_run = np.empty((K, M)), np.empty((K, 3)), np.empty(K)
+        solved = np.ones(K, dtype=bool)
+        ws = np.zeros((3, max(M, P)), dtype=bool)
+
+        def put(value):
+            ws[0, :M], ws[1, :M], ws[2, :P] = value
+
+        put(st.region.working_set)
+        todo = np.asarray(todo, dtype=np.int64)
+        A, D = np.ascontiguousarray(A), np.ascontiguousarray(D)
+        k2 = self.anatomy.max_stress ** 2
+        i = 0
+        while True:
+            i = region_in_order(A, D, H, h, todo, act, k2, *self._demand_idx, ws, st.region.tol_feasible, KKT_SLACK,
+                                REGION_SEARCH_STEPS, i, a_run, dem_run, res_run)
+            if i == K:
+                break
+            k = todo[i]
+            st.region.working_set = (ws[0, :M], ws[1, :M], ws[2, :P])
+            act[k], feasible[k], demand[k], resid[k], extra[k] = self._region_solve(st, act[k], resid[k], A[k], D[k],
+                                                                                   H[i], h[i])
+            put(st.region.working_set)
+            solved[i] = False
+            i += 1
+        st.region.working_set = (ws[0, :M], ws[1, :M], ws[2, :P])
+        idx = todo[solved]
+        feasible[idx], demand[idx] = True, dem_run[solved]
+        if self._mode == "constrained":
+            act[idx], resid[idx] = a_run[solved], res_run[solved]
+        return act, feasible, demand, resid, extra
 
     def _region_solve(self, st, act, resid, A, D, H, h):
         """The mode's solution and the demand for a paper solution ``act`` outside the region.

@@ -191,7 +191,7 @@ class MuscleFibres:
         """:meth:`factors` of N samples given as the compiled stages hold them: ``lengths`` (N, M)
         and ``R`` (N, 3, 3) contiguous arrays; returns (N, M) each."""
         k = self._constants()
-        return fibre_factors(lengths, R, k["G"], self.slack, k["h2"], k["straight"], self.weight, k["inv_opt"], k["M"],
+        return fibre_factors(lengths, R, k["Gi"], k["Gv"], self.slack, k["h2"], k["straight"], self.weight, k["inv_opt"], k["M"],
                              self.curves == "millard_2012", k["x"], k["a"], k["x_p"], k["p"], k["thelen"])
 
     def _constants(self) -> dict:
@@ -199,7 +199,9 @@ class MuscleFibres:
 
         ``G``: one matrix mapping [element lengths, 1, r, r r^T] (r the row-major glenohumeral
         rotation) to every line's muscle-tendon length: the element's length plus the offset for
-        the lines without a fit, the polynomial (the products r_k r_l for k <= l) for the others.
+        the lines without a fit, the polynomial (the products r_k r_l for k <= l) for the others;
+        kept as each line's nonzero coefficients (``Gi`` indices, ``Gv`` values, in the features'
+        order): a line without a fit has two.
         """
         k = self.__dict__.get("_k")
         if k is None:
@@ -212,7 +214,12 @@ class MuscleFibres:
                 G[n:n + 10, r] = self.fit_coef[:10, c]
                 G[n + 10 + _IU[0] * 9 + _IU[1], r] = self.fit_coef[10:, c]
             h = self.optimal * np.sin(self.pennation)
-            k = {"M": np.ascontiguousarray(self.membership, dtype=float), "G": G, "h2": h * h,
+            K = max(1, int((G != 0.0).sum(axis=0).max()))
+            Gi, Gv = np.zeros((R, K), dtype=np.int64), np.zeros((R, K))
+            for r in range(R):  # each line's nonzero coefficients, in the features' order
+                nz = np.flatnonzero(G[:, r])
+                Gi[r, :len(nz)], Gv[r, :len(nz)] = nz, G[nz, r]
+            k = {"M": np.ascontiguousarray(self.membership, dtype=float), "Gi": Gi, "Gv": Gv, "h2": h * h,
                  "straight": (h == 0.0).astype(float), "inv_opt": 1.0 / self.optimal, "fit": bool(len(self.fit_lines)),
                  "thelen": np.array([THELEN_GAMMA, THELEN_K_PE / THELEN_E0, math.expm1(THELEN_K_PE)]),
                  "x": np.zeros(2), "a": np.zeros(2), "x_p": np.zeros(2), "p": np.zeros(2)}
