@@ -21,7 +21,7 @@ from numba import njit
 
 from .stability import MIN_FORCE as _MIN_FORCE
 
-__all__ = ["wrap_paths", "kernel_paths", "kernel_results", "share_exact", "refine_active_set", "residual", "exact_qp",
+__all__ = ["wrap_paths", "kernel_paths", "kernel_paths_into", "kernel_results", "share_exact", "refine_active_set", "residual", "exact_qp",
            "fibre_factors", "capacity_fill", "capacity_used", "dual_qp", "region_rows", "region_demand", "region_in_order",
            "girdle_origins"]
 
@@ -112,19 +112,7 @@ def wrap_paths(O, I, centre, radius):
 
 @njit(cache=True, nogil=True)
 def kernel_paths(R_sh, R_gh, origins, insertions, centre, radius, fmax):
-    """The kernel's muscle-path stage for N samples.
-
-    ``R_sh`` (N, 3, 3): R_scapula_humerus; ``R_gh`` (N, 3, 3): R_glenoid_humerus; ``origins``
-    (N, M, 3) or (1, M, 3): scapula frame; ``insertions`` (N, M, 3) or (1, M, 3): humerus frame;
-    ``fmax`` (M,) [N]. Each origin is turned into the humerus frame, o_h = R_sh^T o, and its rope
-    wrapped over the sphere.
-
-    Returns length (N, M) [m], wrapped (N, M), dg (N, M, 3) the unit line of action in the
-    glenoid frame (R_gh d), mom (N, M, 3) the moment r x d per unit force (humerus frame) [m],
-    A (N, 3, M) = mom F_max [N m] (the moment balance A a = D), C (N, 3, M) = dg F_max [N], and
-    the anterior and superior angles (N, M) [rad] of each line of action from the glenoid's centre
-    line -Z (:func:`.stability.force_angles`).
-    """
+    """:func:`kernel_paths_into` into new arrays: returns (length, wrapped, dg, mom, A, C, ap, si)."""
     N, M = R_sh.shape[0], origins.shape[1]
     length = np.empty((N, M))
     wrapped = np.empty((N, M), dtype=np.bool_)
@@ -134,6 +122,27 @@ def kernel_paths(R_sh, R_gh, origins, insertions, centre, radius, fmax):
     C = np.empty((N, 3, M))
     ap = np.empty((N, M))
     si = np.empty((N, M))
+    kernel_paths_into(R_sh, R_gh, origins, insertions, centre, radius, fmax, length, wrapped, dg, mom, A, C, ap, si)
+    return length, wrapped, dg, mom, A, C, ap, si
+
+
+@njit(cache=True, nogil=True)
+def kernel_paths_into(R_sh, R_gh, origins, insertions, centre, radius, fmax, length, wrapped, dg, mom, A, C, ap, si):
+    """The kernel's muscle-path stage for N samples, written into the arrays given (a compiled
+    function's new arrays cost more to hand to Python than arrays it is given to fill).
+
+    ``R_sh`` (N, 3, 3): R_scapula_humerus; ``R_gh`` (N, 3, 3): R_glenoid_humerus; ``origins``
+    (N, M, 3) or (1, M, 3): scapula frame; ``insertions`` (N, M, 3) or (1, M, 3): humerus frame;
+    ``fmax`` (M,) [N]. Each origin is turned into the humerus frame, o_h = R_sh^T o, and its rope
+    wrapped over the sphere.
+
+    Writes length (N, M) [m], wrapped (N, M), dg (N, M, 3) the unit line of action in the
+    glenoid frame (R_gh d), mom (N, M, 3) the moment r x d per unit force (humerus frame) [m],
+    A (N, 3, M) = mom F_max [N m] (the moment balance A a = D), C (N, 3, M) = dg F_max [N], and
+    the anterior and superior angles (N, M) [rad] of each line of action from the glenoid's centre
+    line -Z (:func:`.stability.force_angles`).
+    """
+    N, M = R_sh.shape[0], origins.shape[1]
     cx, cy, cz = centre[0], centre[1], centre[2]
     o_one = origins.shape[0] == 1
     i_one = insertions.shape[0] == 1
@@ -163,7 +172,6 @@ def kernel_paths(R_sh, R_gh, origins, insertions, centre, radius, fmax):
             C[n, 0, j], C[n, 1, j], C[n, 2, j] = g0 * f, g1 * f, g2 * f
             ap[n, j] = math.atan2(g0, -g2)
             si[n, j] = math.atan2(g1, -g2)
-    return length, wrapped, dg, mom, A, C, ap, si
 
 
 @njit(cache=True, nogil=True)
@@ -225,7 +233,7 @@ def _locus(fx, fy, fz, radius):
 
 
 @njit(cache=True, nogil=True)
-def _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_m, kf, ki, width):
+def _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_m, kf, ki, rows_, flags, gvalid, state):
     """The stability measures of N samples and every number of each gathered in one row.
 
     Inputs: ``act`` (N, M) the activations F / F_max; ``forces`` (N, M), ``gf``, ``gm`` (N, G, 3), ``contact`` (N, 3) from
@@ -237,13 +245,12 @@ def _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_
     least compression of a valid estimate [N], the margin threshold [rad], the capacity
     threshold, the rim tolerance, the singular sine of the YXY angles. ``ki``: the rotator
     cuff's and the deltoid's group, the largest status of a balanced solve, 1 when the
-    capacity judges the state, 1 when the mode is constrained. ``width``: the row's length.
+    capacity judges the state, 1 when the mode is constrained.
 
-    Returns (rows (N, width), flags (N, 7): contact locus valid, cuff locus valid, deltoid
-    locus valid, inside the region, valid estimate, every number finite, some muscle at its
-    upper bound (a >= 1 - 1e-9); the groups' locus valid (N, G); the instantaneous state (N,):
-    0 unknown, 1 stable, 2 unstable). The
-    row's order is that of ``core._sample_layout``: the glenohumeral YXY angles, omega, alpha,
+    Writes into the arrays given: rows (N, width), flags (N, 7): contact locus valid, cuff
+    locus valid, deltoid locus valid, inside the region, valid estimate, every number finite,
+    some muscle at its upper bound (a >= 1 - 1e-9); the groups' locus valid (N, G); the
+    instantaneous state (N,): 0 unknown, 1 stable, 2 unstable. The row's order is that of ``core._sample_layout``: the glenohumeral YXY angles, omega, alpha,
     D, the contact force, the cuff's and the deltoid's force and moment, the three loci, the
     nine scalars (magnitude, anterior and superior angle, margin, residual, three demands,
     capacity), forces, lengths, the lines' two angles, the lines (3 M), the groups' forces and
@@ -251,10 +258,6 @@ def _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_
     """
     N, M = forces.shape
     G = gf.shape[1]
-    rows_ = np.empty((N, width))
-    flags = np.empty((N, 7), dtype=np.bool_)
-    gvalid = np.empty((N, G), dtype=np.bool_)
-    state = np.empty(N, dtype=np.int64)
     rg = kf[0]
     cuff, delt = ki[0], ki[1]
     for n in range(N):
@@ -321,7 +324,7 @@ def _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_
                 o[b + 3 * g + k] = gf[n, g, k]
                 o[b + 3 * G + 3 * g + k] = gm[n, g, k]
         finite = True
-        for i in range(width):
+        for i in range(rows_.shape[1]):
             if not math.isfinite(o[i]):
                 finite = False
                 break
@@ -332,17 +335,18 @@ def _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_
                 saturated = True
                 break
         flags[n, 3], flags[n, 4], flags[n, 5], flags[n, 6] = inside, valid, finite, saturated
-    return rows_, flags, gvalid, state
 
 
 @njit(cache=True, nogil=True)
-def kernel_results(act, vec, sc, dg, mom, R_sh, R_gh, length, ap_m, si_m, fmax, group_of, n_groups, kf, ki, width):
+def kernel_results(act, vec, sc, dg, mom, R_sh, R_gh, length, ap_m, si_m, fmax, group_of, n_groups, kf, ki, rows_, flags,
+                   gvalid, state):
     """The resultants and measures stages of N samples in one call: :func:`_resultants` (the
     forces, the groups' resultants and the contact force, from the activations ``act`` and the
     joint force f0 = ``vec[:, 3]``, humerus frame), then :func:`_measures` (with omega, alpha
-    and D = ``vec[:, :3]``). Returns what :func:`_measures` returns."""
+    and D = ``vec[:, :3]``), written into ``rows_``, ``flags``, ``gvalid``, ``state`` as
+    :func:`_measures` writes them."""
     forces, gf, gm, contact = _resultants(act, fmax, dg, mom, R_gh, vec[:, 3], group_of, n_groups)
-    return _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_m, kf, ki, width)
+    _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_m, kf, ki, rows_, flags, gvalid, state)
 
 
 # -- the paper's load sharing: exact solutions on an active set --------------------------------
@@ -601,9 +605,9 @@ def _interp(x, xp, fp, left, right):
 
 
 @njit(cache=True, nogil=True)
-def fibre_factors(lengths, R, Gi, Gv, slack, h2, straight, weight, inv_opt, member, millard, x, a, xp, p, thelen):
-    """(active factor, passive force / maximal force) of every muscle, (N, M) each
-    (:meth:`.fibres.MuscleFibres.factors`).
+def fibre_factors(lengths, R, Gi, Gv, slack, h2, straight, weight, inv_opt, member, millard, x, a, xp, p, thelen, fa, fp):
+    """(active factor, passive force / maximal force) of every muscle, (N, M) each, added into
+    ``fa`` and ``fp`` (zeros given) (:meth:`.fibres.MuscleFibres.factors`).
 
     ``lengths`` (N, M) path lengths [m]; ``R`` (N, 3, 3) R_scapula_humerus; ``Gi``, ``Gv``
     (L, K): each reference line's muscle-tendon length from the features [lengths, 1, r, r r^T]
@@ -617,8 +621,6 @@ def fibre_factors(lengths, R, Gi, Gv, slack, h2, straight, weight, inv_opt, memb
     N, M = lengths.shape
     L, K = Gv.shape
     feat = np.empty(M + 91)
-    fa = np.zeros((N, M))
-    fp = np.zeros((N, M))
     for n in range(N):
         for j in range(M):
             feat[j] = lengths[n, j]
@@ -649,7 +651,6 @@ def fibre_factors(lengths, R, Gi, Gv, slack, h2, straight, weight, inv_opt, memb
                 if member[r, j] != 0.0:
                     fa[n, j] += w_cos * act * member[r, j]
                     fp[n, j] += w_cos * pas * member[r, j]
-    return fa, fp
 
 
 @njit(cache=True, nogil=True)
@@ -694,22 +695,21 @@ def capacity_fill(A, D, C, f0g, fa, fp, rows_, bounds, bounds0, Ac, bu, bl):
 # -- the stability region: which samples need its solve, its rows, the demand -----------------
 
 @njit(cache=True, nogil=True)
-def region_rows(act, status, C, f0g, G, tol, bw, bounded):
+def region_rows(act, status, C, f0g, G, tol, bw, bounded, todo, H, h):
     """The samples whose paper solution leaves the region polygon, and their polygon rows
     (``forms.outside_region``): a sample is solved when balanced (status at most ``bounded``)
     and its contact force f = C a + f0g [N] outside the polygon G f >= -tol (G (P, 3) face
     normals, glenoid frame); then H = G C / bw (P, M) and h = -G f0g / bw (P,) (normalised
     forces, H a >= h). ``act`` (N, M), ``status`` (N,), ``C`` (N, 3, M), ``f0g`` (N, 3).
 
-    Returns (todo (N,) bool, H (N, P, M), h (N, P)); the rows of the other samples are zero.
-    The products are summed in order, not as NumPy's matrix products did: equal to rounding.
+    Writes ``todo`` (N,) bool, and the rows of those samples into ``H`` (N, P, M) and ``h``
+    (N, P), given as zeros (the rows of the other samples stay zero). The products are summed
+    in order, not as NumPy's matrix products did: equal to rounding.
     """
     N, M = act.shape
     P = G.shape[0]
-    todo = np.zeros(N, dtype=np.bool_)
-    H = np.zeros((N, P, M))
-    h = np.zeros((N, P))
     for n in range(N):
+        todo[n] = False
         if status[n] > bounded:
             continue
         f0, f1, f2 = f0g[n, 0], f0g[n, 1], f0g[n, 2]
@@ -728,7 +728,6 @@ def region_rows(act, status, C, f0g, G, tol, bw, bounded):
             for j in range(M):
                 H[n, k, j] = (G[k, 0] * C[n, 0, j] + G[k, 1] * C[n, 1, j] + G[k, 2] * C[n, 2, j]) / bw
             h[n, k] = -(G[k, 0] * f0g[n, 0] + G[k, 1] * f0g[n, 1] + G[k, 2] * f0g[n, 2]) / bw
-    return todo, H, h
 
 
 @njit(cache=True, nogil=True)

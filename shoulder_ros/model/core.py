@@ -934,15 +934,18 @@ class ShoulderModel:
         when not judged. Then every number of the sample(s) gathered in one row, checked finite
         at once, the fields views of it.
         """
-        rows_, flags, gvalid, state = kernel_results(
-            f.lead(s.act), f.vector_rows(w, al, D, f0), f.scalar_rows(s.status, s.resid, s.feasible, s.demand, s.capacity),
-            p.dg, p.mom, p.R_sh, p.R_gh, f.lead(p.length), p.ap, p.si, self.max_forces, self._group_of_a,
-            len(self.group_names), self._measure_kf, self._measure_ki, self._layout[-1][1])
+        act = f.lead(s.act)
+        N, G = act.shape[0], len(self.group_names)
+        rows_, flags = np.empty((N, self._layout[-1][1])), np.empty((N, 7), dtype=bool)
+        gvalid, state = np.empty((N, G), dtype=bool), np.empty(N, dtype=np.int64)
+        kernel_results(act, f.vector_rows(w, al, D, f0), f.scalar_rows(s.status, s.resid, s.feasible, s.demand, s.capacity),
+                       p.dg, p.mom, p.R_sh, p.R_gh, f.lead(p.length), p.ap, p.si, self.max_forces, self._group_of_a, G,
+                       self._measure_kf, self._measure_ki, rows_, flags, gvalid, state)
         v, (cv, rv, dv, inside, valid, finite, saturated), gvalid, state = f.fields(rows_, self._slices, flags, gvalid,
                                                                                      state)
         mag_, ap_, si_, margin_, resid_, _, _, _, cap_ = f.columns(v[12])
         dem = s.demand
-        n_mus, G = len(self.muscle_names), len(self.group_names)
+        n_mus = len(self.muscle_names)
         lead = s.act.shape[:-1]
         forces = v[13]
         return Result(
@@ -976,9 +979,12 @@ class ShoulderModel:
         """
         if st.record is not None:
             st.record.region.append((f, *(np.copy(x) for x in (act, status, resid, A, D, C, f0g))))
-        todo, H, h = f.outside_region(region_rows(f.lead(act), f.lead(np.asarray(status)), f.lead(C), f.lead(f0g),
-                                                  self._G, self._tol_feasible * self._body_weight, self._body_weight,
-                                                  int(SolveStatus.BOUNDED)))
+        act_, C_ = f.lead(act), f.lead(C)
+        (N, M), P = act_.shape, self._G.shape[0]
+        rows_ = np.empty(N, dtype=bool), np.zeros((N, P, M)), np.zeros((N, P))
+        region_rows(act_, f.lead(np.asarray(status)), C_, f.lead(f0g), self._G, self._tol_feasible * self._body_weight,
+                    self._body_weight, int(SolveStatus.BOUNDED), *rows_)
+        todo, H, h = f.outside_region(rows_)
         if f.batch and len(todo) and self._mode != "penalty":
             return self._region_in_order(st, todo, act, status, resid, A, D, H, h)
         return f.solve_each(self._region_solve, st, todo, act, status, resid, A, D, H, h)

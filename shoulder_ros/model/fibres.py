@@ -191,8 +191,10 @@ class MuscleFibres:
         """:meth:`factors` of N samples given as the compiled stages hold them: ``lengths`` (N, M)
         and ``R`` (N, 3, 3) contiguous arrays; returns (N, M) each."""
         k = self._constants()
-        return fibre_factors(lengths, R, k["Gi"], k["Gv"], self.slack, k["h2"], k["straight"], self.weight, k["inv_opt"], k["M"],
-                             self.curves == "millard_2012", k["x"], k["a"], k["x_p"], k["p"], k["thelen"])
+        fa, fp = np.zeros(lengths.shape), np.zeros(lengths.shape)
+        fibre_factors(lengths, R, k["Gi"], k["Gv"], self.slack, k["h2"], k["straight"], self.weight, k["inv_opt"], k["M"],
+                      self.curves == "millard_2012", k["x"], k["a"], k["x_p"], k["p"], k["thelen"], fa, fp)
+        return fa, fp
 
     def _constants(self) -> dict:
         """Constants of :meth:`factors` (:func:`.compiled.fibre_factors`), computed once (cached on the instance).

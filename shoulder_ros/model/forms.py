@@ -20,7 +20,7 @@ import numpy as np
 
 from .loadsharing import SolveStatus
 from .vec3 import ARRAY, FLOAT
-from .compiled import kernel_paths
+from .compiled import kernel_paths, kernel_paths_into
 
 __all__ = ["ONE", "MANY"]
 
@@ -58,10 +58,12 @@ class _One:
         superior angles (1, M), the two rotations (1, 3, 3)."""
         R, G = _One.as_matrices(R_sh), _One.as_matrices(R_gh)
         o = np.asarray(origins_s, dtype=float)
-        length, wrapped, dg, mom, A, C, ap, si = kernel_paths(R, G, o if o.ndim == 3 else o[None],
-                                                              np.asarray(insertions, dtype=float)[None], centre,
-                                                              radius, fmax)
-        return length[0], wrapped[0], mom, dg, A[0], C[0], ap, si, R, G
+        M = o.shape[-2]
+        length, wrapped, ap, si = np.empty(M), np.empty(M, dtype=bool), np.empty((1, M)), np.empty((1, M))
+        dg, mom, A, C = np.empty((1, M, 3)), np.empty((1, M, 3)), np.empty((3, M)), np.empty((3, M))
+        kernel_paths_into(R, G, o if o.ndim == 3 else o[None], np.asarray(insertions, dtype=float)[None], centre, radius,
+                          fmax, length[None], wrapped[None], dg, mom, A[None], C[None], ap, si)
+        return length, wrapped, mom, dg, A, C, ap, si, R, G
 
     @staticmethod
     def array(x):
