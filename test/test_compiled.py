@@ -211,3 +211,28 @@ def test_capacity_is_the_qp_optimum_and_independent_of_the_working_set():
         assert code in (0, 3) and flag == 1
         assert abs(s - x[n]) <= (1e-9 if s <= 1.0 else 1e-6 * s), (s, x[n])
     assert seen[0] > 500 and seen[1] > 0 and seen[3] > 0  # all three ways taken on this motion
+
+
+@pytest.mark.parametrize("batch", [False, True])
+def test_capacity_hands_a_sample_the_compiled_solves_do_not_end_to_daqp(batch):
+    # no steps allowed to the search and the dual method: every capacity problem goes to DAQP,
+    # counted as a QP solver call, with the same capacity
+    from shoulder_ros.model import ShoulderModel  # noqa: PLC0415
+    from shoulder_ros.motions import varied_motion  # noqa: PLC0415
+
+    t, q = varied_motion(120, 1000.0, seed=3)
+    model, starved = ShoulderModel.from_config(), ShoulderModel.from_config()
+    params = starved._cap_params.copy()
+    params[4:] = 0
+    object.__setattr__(starved, "_cap_params", params)  # the model is immutable; a test's stand-in
+    if batch:
+        runs = [m.solve_batch(t, q) for m in (model, starved)]
+        (s_ref, n_ref), (s_got, n_got) = ((np.asarray(r.anterior_capacity), np.asarray(r.qp_solves)) for r in runs)
+    else:
+        def stream(m):
+            st = m.new_state()
+            rs = [m.solve(qk, np.zeros(3), np.zeros(3), solver_state=st) for qk in q]
+            return np.array([float(r.anterior_capacity) for r in rs]), np.array([int(r.qp_solves) for r in rs])
+        (s_ref, n_ref), (s_got, n_got) = stream(model), stream(starved)
+    np.testing.assert_allclose(s_got, s_ref, rtol=1e-6, atol=1e-9)
+    assert np.all(n_got >= n_ref + 1)  # one DAQP call more per sample

@@ -1144,7 +1144,8 @@ def capacity_used(A, D, C, f0g, fa, fp, rows_, bounds, bounds0, params, ws, out,
     contact force compressive and inside the anterior limit: min s^2 + eps |a|^2, s <= ``s_max``,
     on the rows :func:`capacity_fill` writes.
 
-    ``params``: (s_max, eps, the rows' tolerance, the KKT slack, the search's steps).
+    ``params``: (s_max, eps, the rows' tolerance, the KKT slack, the search's steps, the dual
+    method's steps).
 
     Each sample: the exact active-set search (:func:`exact_qp`) from the working set ``ws``
     (3, n + 2) bool, updated in place: the variables at their lower and upper bounds (rows 0
@@ -1156,7 +1157,8 @@ def capacity_used(A, D, C, f0g, fa, fp, rows_, bounds, bounds0, params, ws, out,
     s_max), 2 not solved (s = nan: the caller uses a QP solver), 3 found by the search after
     the dual method, 4 the dual method's own solution.
     """
-    s_max, eps, tol, slack, max_iter = params[0], params[1], params[2], params[3], int(params[4])
+    s_max, eps, tol, slack, max_iter, dual_steps = (params[0], params[1], params[2], params[3], int(params[4]),
+                                                    int(params[5]))
     N, _, n = A.shape
     nv = n + 1
     m = 3 + nv + 1 + n + 2
@@ -1206,7 +1208,7 @@ def capacity_used(A, D, C, f0g, fa, fp, rows_, bounds, bounds0, params, ws, out,
                 for j in range(nv):
                     Nr[m - 2 + i, j] = G[n + i, j]
                 b[m - 2 + i] = g[n + i]
-            st, xd, _, held = dual_qp(h, Nr, b, 3, tol, max_iter)
+            st, xd, _, held = dual_qp(h, Nr, b, 3, tol, dual_steps)
             status[k] = st
             if st == 1:
                 out[k] = s_max

@@ -225,6 +225,9 @@ CAPACITY_EPS = 1e-6
 #: How far a row of the capacity problem may be missed by its exact solution, per unit norm of
 #: the row (body weights for the limits, activations for the bounds).
 CAPACITY_TOL = 1e-12
+#: Steps the capacity problem's dual method may take from its cold start (it adds one row per
+#: step and drops few: 19 steps at the median and 35 at most on 1 500 samples of the varied motion).
+CAPACITY_DUAL_STEPS = 200
 
 
 def _floats3(x, name):
@@ -1157,7 +1160,8 @@ class ShoulderModel:
         self._cap_rows = np.array([[-1.0, 0.0, -bsa_a], [0.0, 0.0, -1.0]]) / bw
         self._cap_bounds = np.array([[1.0, 0.0], [0.0, 0.0], [bsa_a, 1.0]]) / bw
         self._cap_bounds0 = np.array([0.0, self._min_compression / bw])
-        self._cap_params = np.array([CAPACITY_MAX, CAPACITY_EPS, CAPACITY_TOL, KKT_SLACK, REGION_SEARCH_STEPS])
+        self._cap_params = np.array([CAPACITY_MAX, CAPACITY_EPS, CAPACITY_TOL, KKT_SLACK, REGION_SEARCH_STEPS,
+                                     CAPACITY_DUAL_STEPS])
 
     def _capacity_stage(self, st, A, D, C, f0g, fibres=None):
         """Anterior stability capacity used: (fraction, feasible, solves), of the samples' shape.
