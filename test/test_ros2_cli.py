@@ -70,6 +70,14 @@ def workspace(tmp_path_factory):
     shell = dict(item.split('=', 1) for item in dump.split('\0') if '=' in item)
     shell['PATH'] = os.pathsep.join([str(VENV / 'bin'), shell.get('PATH', '')])
     shell.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+    # the installed copy's compiled stages are cached beside it: compiled here, once (20-60 s on
+    # a loaded machine), as a first run after a build compiles them, so that the tests' start-up
+    # limits measure starting, not compiling
+    warm = subprocess.run([str(VENV / 'bin' / 'python3'), '-c',
+                           'from shoulder_ros.model import ShoulderModel as M; '
+                           '[M.from_config(preset=p).warm_up() for p in ("default", "paper")]'],
+                          env=shell, capture_output=True, text=True, timeout=600, check=False, cwd=ws)
+    assert warm.returncode == 0, warm.stdout + warm.stderr
     yield shell, ws / 'install' / 'shoulder_ros'
     # a command may have started the ros2 daemon of this domain: stop it
     subprocess.run([str(ROS2), 'daemon', 'stop'], env=shell, capture_output=True, timeout=60, check=False)

@@ -279,7 +279,12 @@ class StabilityNode(Node):
             PARAMS_BY_NAME['wrench_point'], [float(x) for x in model.default_external_point]))
         self._stream = stream_from_parameters({**given, 'wrench_point': wrench_point}, model)
         # the compiled stages loaded now, not at the first sample (ShoulderModel.warm_up)
-        self.get_logger().debug(f'compiled stages loaded in {model.warm_up():.2f} s')
+        seconds = model.warm_up()
+        if seconds > 5.0:
+            self.get_logger().info(f'compiled stages compiled in {seconds:.1f} s (the first start after an install '
+                                   'or a change of the code; later starts load them in under a second)')
+        else:
+            self.get_logger().debug(f'compiled stages loaded in {seconds:.2f} s')
         overrides = model_overrides(given)
         if overrides:
             self.get_logger().info('model settings from parameters: '
