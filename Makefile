@@ -72,7 +72,7 @@ $(STAMP_REQUIREMENTS): $(REQUIREMENTS) $(CONSTRAINTS) | $(VPY)
 $(STAMP_EDITABLE): setup.py setup.cfg package.xml $(STAMP_REQUIREMENTS)
 	$(PIP) install --quiet --use-pep517 -e .
 	@# compile the numba stages into their cache now (20-30 s once), not in the first run
-	$(VPY) -c "from shoulder_ros.model import ShoulderModel as M; [M.from_config(preset=p).warm_up() for p in ('default', 'paper')]"
+	$(VPY) -c "from shoulder_ros.model import warm_up_presets; warm_up_presets()"
 	touch $@
 
 $(STAMP_MSGS): $(MSG_SOURCES) tools/build_msgs.py $(STAMP_REQUIREMENTS)

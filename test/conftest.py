@@ -159,7 +159,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list) -> None:
 def pytest_sessionstart(session) -> None:
     """The model's compiled stages loaded once (compiled, when their cache is stale: 20-30 s)
     before any test starts nodes or worker processes that would otherwise each wait for them."""
-    from shoulder_ros.model import ShoulderModel  # noqa: PLC0415
+    from shoulder_ros.model import warm_up_presets  # noqa: PLC0415
 
-    for preset in ('default', 'paper'):
-        ShoulderModel.from_config(preset=preset).warm_up()
+    warm_up_presets()

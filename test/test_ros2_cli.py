@@ -74,8 +74,7 @@ def workspace(tmp_path_factory):
     # a loaded machine), as a first run after a build compiles them, so that the tests' start-up
     # limits measure starting, not compiling
     warm = subprocess.run([str(VENV / 'bin' / 'python3'), '-c',
-                           'from shoulder_ros.model import ShoulderModel as M; '
-                           '[M.from_config(preset=p).warm_up() for p in ("default", "paper")]'],
+                           'from shoulder_ros.model import warm_up_presets; warm_up_presets()'],
                           env=shell, capture_output=True, text=True, timeout=600, check=False, cwd=ws)
     assert warm.returncode == 0, warm.stdout + warm.stderr
     yield shell, ws / 'install' / 'shoulder_ros'

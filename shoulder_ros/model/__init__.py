@@ -8,7 +8,7 @@
 
 from .anatomy import DELTOID, MUSCLE_NAMES, ROTATOR_CUFF, Anatomy, load_anatomy
 from .config import Settings
-from .core import Result, ShoulderModel, SolverState
+from .core import Result, ShoulderModel, SolverState, warm_up_presets
 from .differentiation import RotationDifferentiator, zero_phase_rates
 from .kinematics import ArmState, Rhythm
 from .loadsharing import SolveStatus
@@ -17,6 +17,7 @@ from .validation import AnatomyError, ConfigError
 
 __all__ = [
     "ShoulderModel",
+    "warm_up_presets",
     "Result",
     "SolverState",
     "Settings",

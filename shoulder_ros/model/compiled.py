@@ -7,7 +7,8 @@ only a first run on a machine compiles; :meth:`.core.ShoulderModel.warm_up` load
 stream's first sample). Where they replace float code, the expressions keep its order of
 operations, and where NumPy summed they add as NumPy does, so one sample gives the same numbers
 as before to the last bit; the exceptions are named where they are (the fibres' products, the
-region's rows, the constrained problem's exact solution in place of DAQP's approximation).
+region's rows, the constrained and capacity problems' exact solutions in place of DAQP's
+approximations).
 
 Frames and units are those of the caller (:mod:`.core`); every length in metres.
 """
@@ -21,9 +22,9 @@ from numba import njit
 
 from .stability import MIN_FORCE as _MIN_FORCE
 
-__all__ = ["wrap_paths", "kernel_paths", "kernel_paths_into", "kernel_results", "share_exact", "refine_active_set", "residual", "exact_qp",
-           "fibre_factors", "capacity_fill", "capacity_used", "dual_qp", "region_rows", "region_demand", "region_in_order",
-           "girdle_origins"]
+__all__ = ["wrap_paths", "kernel_paths", "kernel_paths_into", "kernel_results", "share_exact", "refine_active_set",
+           "residual", "exact_qp", "fibre_factors", "capacity_fill", "capacity_used", "dual_qp", "region_rows",
+           "region_demand", "region_in_order", "girdle_origins"]
 
 
 @njit(cache=True, nogil=True)
@@ -250,7 +251,8 @@ def _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_
     Writes into the arrays given: rows (N, width), flags (N, 7): contact locus valid, cuff
     locus valid, deltoid locus valid, inside the region, valid estimate, every number finite,
     some muscle at its upper bound (a >= 1 - 1e-9); the groups' locus valid (N, G); the
-    instantaneous state (N,): 0 unknown, 1 stable, 2 unstable. The row's order is that of ``core._sample_layout``: the glenohumeral YXY angles, omega, alpha,
+    instantaneous state (N,): 0 unknown, 1 stable, 2 unstable. The row's order is that of
+    ``core._sample_layout``: the glenohumeral YXY angles, omega, alpha,
     D, the contact force, the cuff's and the deltoid's force and moment, the three loci, the
     nine scalars (magnitude, anterior and superior angle, margin, residual, three demands,
     capacity), forces, lengths, the lines' two angles, the lines (3 M), the groups' forces and
@@ -338,8 +340,8 @@ def _measures(act, forces, gf, gm, contact, sc, vec, R_sh, dg, length, ap_m, si_
 
 
 @njit(cache=True, nogil=True)
-def kernel_results(act, vec, sc, dg, mom, R_sh, R_gh, length, ap_m, si_m, fmax, group_of, n_groups, kf, ki, rows_, flags,
-                   gvalid, state):
+def kernel_results(act, vec, sc, dg, mom, R_sh, R_gh, length, ap_m, si_m, fmax, group_of, n_groups, kf, ki, rows_,
+                   flags, gvalid, state):
     """The resultants and measures stages of N samples in one call: :func:`_resultants` (the
     forces, the groups' resultants and the contact force, from the activations ``act`` and the
     joint force f0 = ``vec[:, 3]``, humerus frame), then :func:`_measures` (with omega, alpha
@@ -605,14 +607,16 @@ def _interp(x, xp, fp, left, right):
 
 
 @njit(cache=True, nogil=True)
-def fibre_factors(lengths, R, Gi, Gv, slack, h2, straight, weight, inv_opt, member, millard, x, a, xp, p, thelen, fa, fp):
+def fibre_factors(lengths, R, Gi, Gv, slack, h2, straight, weight, inv_opt, member, millard, x, a, xp, p, thelen, fa,
+                  fp):
     """(active factor, passive force / maximal force) of every muscle, (N, M) each, added into
     ``fa`` and ``fp`` (zeros given) (:meth:`.fibres.MuscleFibres.factors`).
 
     ``lengths`` (N, M) path lengths [m]; ``R`` (N, 3, 3) R_scapula_humerus; ``Gi``, ``Gv``
     (L, K): each reference line's muscle-tendon length from the features [lengths, 1, r, r r^T]
     (r the row-major rotation), as the indices of its nonzero coefficients, in increasing order,
-    and the coefficients (padded with index 0 and coefficient 0); per line: tendon slack [m], squared fibre height [m^2], 1 for a line without
+    and the coefficients (padded with index 0 and coefficient 0); per line: tendon slack [m],
+    squared fibre height [m^2], 1 for a line without
     pennation, force weight, 1 / optimal fibre length; ``member`` (L, M) the lines of each
     muscle. Millard 2012 curves (``millard``): the tables (x, a) active and (xp, p) passive;
     Thelen 2003 otherwise, ``thelen`` = (shape factor gamma, k_PE / e0, expm1(k_PE)). The

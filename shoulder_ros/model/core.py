@@ -381,6 +381,16 @@ _SPARE_STATES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _SPARE_LOCK = threading.Lock()
 
 
+def warm_up_presets(presets=("default", "paper")) -> float:
+    """:meth:`ShoulderModel.warm_up` of a model of each preset (their settings reach different
+    compiled specialisations): after an install, so that no later start compiles. Returns the
+    seconds it took."""
+    t0 = time.perf_counter()
+    for preset in presets:
+        ShoulderModel.from_config(preset=preset).warm_up()
+    return time.perf_counter() - t0
+
+
 def _call_state(model) -> "SolverState":
     """A state for one call: a spare one of ``model`` (reset, so as a new one) or a new one."""
     with _SPARE_LOCK:
@@ -941,9 +951,10 @@ class ShoulderModel:
         N, G = act.shape[0], len(self.group_names)
         rows_, flags = np.empty((N, self._layout[-1][1])), np.empty((N, 7), dtype=bool)
         gvalid, state = np.empty((N, G), dtype=bool), np.empty(N, dtype=np.int64)
-        kernel_results(act, f.vector_rows(w, al, D, f0), f.scalar_rows(s.status, s.resid, s.feasible, s.demand, s.capacity),
-                       p.dg, p.mom, p.R_sh, p.R_gh, f.lead(p.length), p.ap, p.si, self.max_forces, self._group_of_a, G,
-                       self._measure_kf, self._measure_ki, rows_, flags, gvalid, state)
+        kernel_results(act, f.vector_rows(w, al, D, f0),
+                       f.scalar_rows(s.status, s.resid, s.feasible, s.demand, s.capacity), p.dg, p.mom, p.R_sh,
+                       p.R_gh, f.lead(p.length), p.ap, p.si, self.max_forces, self._group_of_a, G, self._measure_kf,
+                       self._measure_ki, rows_, flags, gvalid, state)
         v, (cv, rv, dv, inside, valid, finite, saturated), gvalid, state = f.fields(rows_, self._slices, flags, gvalid,
                                                                                      state)
         mag_, ap_, si_, margin_, resid_, _, _, _, cap_ = f.columns(v[12])
@@ -1193,12 +1204,8 @@ class ShoulderModel:
             out, status = st.cap_out, st.cap_status
             capacity_used(A[None], D[None], C[None], f0g[None], fa, fp, self._cap_rows, self._cap_bounds,
                           self._cap_bounds0, self._cap_params, st.cap_set, out, status)
-            if status[0] == 2:
-                self._capacity_fill(st.cap_A, st.cap_bu, st.cap_bl, A, D, C, f0g, fibres)
-                s, solves = self._capacity_solve(st, st.cap_A, st.cap_bu, st.cap_bl)
-                return s, np.bool_(s <= 1.0), solves
-            s = float(out[0])
-            return s, np.bool_(s <= 1.0), 0
+            s, solves = self._capacity_solve(st, A, D, C, f0g, fibres) if status[0] == 2 else (float(out[0]), 0)
+            return s, np.bool_(s <= 1.0), solves
         k = int(np.prod(lead))
         A, D, C, f0g, fa, fp = (None if x is None else np.ascontiguousarray(x).reshape((k,) + x.shape[len(lead):])
                                 for x in (A, D, C, f0g, fa, fp))
@@ -1207,9 +1214,8 @@ class ShoulderModel:
                       st.cap_set, out, status)
         solves = np.zeros(k, dtype=np.int64)
         for i in np.flatnonzero(status == 2):  # DAQP where the compiled solves did not end
-            Ac, bu, bl = self._cap_A.copy(), self._cap_bu.copy(), self._cap_bl.copy()
-            self._capacity_fill(Ac, bu, bl, A[i], D[i], C[i], f0g[i], None if fa is None else (fa[i:i + 1], fp[i:i + 1]))
-            out[i], solves[i] = self._capacity_solve(st, Ac, bu, bl)
+            out[i], solves[i] = self._capacity_solve(st, A[i], D[i], C[i], f0g[i],
+                                                     None if fa is None else (fa[i:i + 1], fp[i:i + 1]))
         frac = out.reshape(lead)
         return frac, frac <= 1.0, solves.reshape(lead)
 
@@ -1226,9 +1232,12 @@ class ShoulderModel:
         capacity_fill(lead(A), lead(D), lead(C), lead(f0g), fa, fp, self._cap_rows, self._cap_bounds, self._cap_bounds0,
                       lead(Ac), lead(bu), lead(bl))
 
-    def _capacity_solve(self, st, Ac, bu, bl):
-        """The capacity used of one filled problem (DAQP) and the QP solver calls (1): s clipped to
+    def _capacity_solve(self, st, A, D, C, f0g, fibres):
+        """The capacity used of one sample by DAQP, and the QP solver calls (1): the problem
+        written into the state's work arrays (:meth:`_capacity_fill`), s clipped to
         [0, CAPACITY_MAX], which is also the answer when no forces can do it."""
+        Ac, bu, bl = st.cap_A, st.cap_bu, st.cap_bl
+        self._capacity_fill(Ac, bu, bl, A, D, C, f0g, fibres)
         n = Ac.shape[-1] - 1
         x, _, flag, _ = st.region._daqp.solve(self._cap_H, self._cap_f, Ac, bu, bl, self._cap_sense)
         if flag == 1 and math.isfinite(x[n]):

@@ -192,8 +192,8 @@ class MuscleFibres:
         and ``R`` (N, 3, 3) contiguous arrays; returns (N, M) each."""
         k = self._constants()
         fa, fp = np.zeros(lengths.shape), np.zeros(lengths.shape)
-        fibre_factors(lengths, R, k["Gi"], k["Gv"], self.slack, k["h2"], k["straight"], self.weight, k["inv_opt"], k["M"],
-                      self.curves == "millard_2012", k["x"], k["a"], k["x_p"], k["p"], k["thelen"], fa, fp)
+        fibre_factors(lengths, R, k["Gi"], k["Gv"], self.slack, k["h2"], k["straight"], self.weight, k["inv_opt"],
+                      k["M"], self.curves == "millard_2012", k["x"], k["a"], k["x_p"], k["p"], k["thelen"], fa, fp)
         return fa, fp
 
     def _constants(self) -> dict:

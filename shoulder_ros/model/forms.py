@@ -61,8 +61,8 @@ class _One:
         M = o.shape[-2]
         length, wrapped, ap, si = np.empty(M), np.empty(M, dtype=bool), np.empty((1, M)), np.empty((1, M))
         dg, mom, A, C = np.empty((1, M, 3)), np.empty((1, M, 3)), np.empty((3, M)), np.empty((3, M))
-        kernel_paths_into(R, G, o if o.ndim == 3 else o[None], np.asarray(insertions, dtype=float)[None], centre, radius,
-                          fmax, length[None], wrapped[None], dg, mom, A[None], C[None], ap, si)
+        kernel_paths_into(R, G, o if o.ndim == 3 else o[None], np.asarray(insertions, dtype=float)[None], centre,
+                          radius, fmax, length[None], wrapped[None], dg, mom, A[None], C[None], ap, si)
         return length, wrapped, mom, dg, A, C, ap, si, R, G
 
     @staticmethod
