@@ -31,7 +31,7 @@ ROS_SUFFIXES = ('_msgs', '_srvs', '_interfaces', '_actions')
 #: the ROS-free runtime layer between the core and the adapters (top-level modules of the package)
 RUNTIME_MODULES = frozenset({'shoulder_ros', 'shoulder_ros.runtime', 'shoulder_ros.outputs', 'shoulder_ros.codec',
                              'shoulder_ros.interfaces', 'shoulder_ros.table', 'shoulder_ros.progress',
-                             'shoulder_ros.motions', 'shoulder_ros.motion_files'})
+                             'shoulder_ros.motions', 'shoulder_ros.motion_files', 'shoulder_ros.interrupts'})
 #: the package that writes the Markdown of docs/validation.md, outside the runtime package
 #: (tools/validation_report/, imported by tools/validate.py alone)
 REPORT_PACKAGE = 'validation_report'

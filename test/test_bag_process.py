@@ -570,6 +570,48 @@ def test_signal_during_processing_leaves_no_partial_output(tmp_path, sig):
     assert not out.exists() and not (tmp_path / "t.csv").exists() and temp_leftovers(tmp_path) == []
 
 
+
+#: a child that runs ``bag process`` and, once messages are being processed, sends itself SIGTERM
+#: from inside a ctypes callback: the handler's KeyboardInterrupt is printed and dropped there, as
+#: when the signal lands while numba's compiler calls back into Python (a CI run saw exactly this)
+SWALLOWED_SIGNAL_CHILD = """
+import ctypes, os, signal, sys
+from shoulder_ros.cli import main
+from shoulder_ros.commands import bag as command
+
+class Bar:
+    sent = False
+    def __init__(self, label):
+        pass
+    def __call__(self, done, total):
+        if done and not Bar.sent:
+            Bar.sent = True
+            def callback():
+                os.kill(os.getpid(), signal.SIGTERM)
+                sum(range(10000))  # the handler runs here, inside the callback
+            ctypes.CFUNCTYPE(None)(callback)()
+            print("signal swallowed at", done, "of", total, file=sys.stderr)
+    def close(self):
+        pass
+
+command.ProgressBar = Bar
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_a_signal_whose_interrupt_is_swallowed_still_stops_the_run(tmp_path):
+    bag = write_bag(tmp_path / "long", session(duration=10.0, rate_hz=1000.0, extras=False))
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-c", SWALLOWED_SIGNAL_CHILD, "bag", "process", str(bag), "-o", str(out),
+                           "--csv", str(tmp_path / "t.csv"), "--progress"],
+                          env=child_env(), capture_output=True, text=True, timeout=300)
+    assert "Exception ignored on calling ctypes callback" in proc.stderr  # the interrupt was lost there
+    assert "signal swallowed at" in proc.stderr
+    assert proc.returncode == 130, proc.stderr
+    assert "interrupted; nothing written to" in proc.stderr
+    assert not out.exists() and not (tmp_path / "t.csv").exists() and temp_leftovers(tmp_path) == []
+
+
 # -- several bags -----------------------------------------------------------------------------
 def test_folder_of_bags_in_parallel(tmp_path, capsys):
     folder = tmp_path / "sessions"

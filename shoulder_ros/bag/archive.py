@@ -439,10 +439,10 @@ def _by_size(jobs):
     return sorted(jobs, key=size, reverse=True)
 
 
-def _run_local(jobs, options, workers, on_done):
+def _run_local(jobs, options, workers, on_done, should_stop):
     from .process import process_jobs
 
-    return process_jobs(jobs, options, workers=workers, on_done=on_done)
+    return process_jobs(jobs, options, workers=workers, on_done=on_done, should_stop=should_stop)
 
 
 def _run_dask(jobs, options, workers, scheduler, timeout_s, on_done, on_start):
@@ -489,7 +489,7 @@ def _run_dask(jobs, options, workers, scheduler, timeout_s, on_done, on_start):
 
 def run_archive(jobs, options: ProcessOptions, *, engine: str = "local", workers: int | None = None,
                 scheduler: str | None = None, connect_timeout_s: float = CONNECT_TIMEOUT_S, overwrite=None,
-                summary: Path | None = None, on_done=None, on_start=None) -> list[BagResult]:
+                summary: Path | None = None, on_done=None, on_start=None, should_stop=None) -> list[BagResult]:
     """Process the bags of ``jobs`` (one task each) and write their summary table.
 
     ``engine``: ``local`` (worker processes of this machine) or ``dask`` (a LocalCluster of
@@ -497,7 +497,8 @@ def run_archive(jobs, options: ProcessOptions, *, engine: str = "local", workers
     the options') redoes bags whose outputs are complete; otherwise they are skipped.
     ``summary``: where the table goes (None: none). ``on_done(result)`` is called as each bag
     ends (skipped ones first); ``on_start(client)`` with the Dask client once connected.
-    Returns one :class:`BagResult` per job, in job order. Raises :class:`ArchiveError` when
+    ``should_stop()`` is polled by the local engine while it waits (a true value stops it like
+    Ctrl-C). Returns one :class:`BagResult` per job, in job order. Raises :class:`ArchiveError` when
     the engine cannot start (nothing processed) and KeyboardInterrupt on Ctrl-C (the unfinished
     bags leave nothing; on a local engine their temporary folders are removed).
     """
@@ -572,7 +573,7 @@ def run_archive(jobs, options: ProcessOptions, *, engine: str = "local", workers
     try:
         if todo:
             if engine == "local":
-                _run_local(todo, run_opts, workers, on_done)
+                _run_local(todo, run_opts, workers, on_done, should_stop)
             else:
                 _run_dask(todo, run_opts, workers, scheduler, connect_timeout_s, on_done, on_start)
     except BaseException:

@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..interrupts import SignalStop
 from ..model.validation import quote
 from .errors import OutputError
 from .process import _topic
@@ -145,7 +146,7 @@ def record(out, options: RecordOptions, *, should_stop=None, log=None, context=N
                        flush_interval_s=opts.flush_interval_s)
     started = time.monotonic()
     opened = False
-    restore = lambda: None  # noqa: E731
+    signals = SignalStop(interrupt=False)
     try:
         if own_context:
             rclpy.init(context=ctx)
@@ -157,7 +158,7 @@ def record(out, options: RecordOptions, *, should_stop=None, log=None, context=N
         subscribed = {}
         refused = set()
         total = [0]
-        stop = [False]  # end of recording asked for (signal, duration, max_messages)
+        stop = [False]  # end of recording reached (max_messages; a signal is `signals`)
         full = [False]  # max_messages reached: nothing more is written
         own_name = node.get_fully_qualified_name()
 
@@ -211,11 +212,11 @@ def record(out, options: RecordOptions, *, should_stop=None, log=None, context=N
                 say(f"subscribed to {topic} ({typ})")
 
         # Ctrl-C and SIGTERM end the loop between messages, never in the middle of a write
-        restore = _stop_on_signals(lambda: stop.__setitem__(0, True))
+        signals.install()
         say(f"recording to {out}: " + ("all topics" if opts.all_topics else ", ".join(opts.topics)))
         next_discovery = 0.0
         end = None if opts.duration_s is None else started + opts.duration_s
-        while not stop[0] and ctx.ok():
+        while not stop[0] and not signals() and ctx.ok():
             now = time.monotonic()
             if should_stop is not None and should_stop():
                 break
@@ -233,7 +234,7 @@ def record(out, options: RecordOptions, *, should_stop=None, log=None, context=N
     except KeyboardInterrupt:
         pass
     finally:
-        restore()
+        signals.restore()
         summary.elapsed_s = time.monotonic() - started
         if node is not None:
             if executor is not None:
@@ -255,21 +256,3 @@ def _message_class_or_none(typename):
         return _message_class(typename)
     except (ImportError, ValueError):
         return None
-
-
-def _stop_on_signals(set_stop):
-    """Route SIGINT and SIGTERM to ``set_stop`` (main thread only); returns the restorer."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return lambda: None
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        previous[sig] = signal.signal(sig, lambda *_: set_stop())
-
-    def restore():
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-    return restore

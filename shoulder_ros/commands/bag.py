@@ -21,6 +21,8 @@ import sys
 import time
 from pathlib import Path
 
+from ..interrupts import SignalStop
+
 __all__ = ["add_parser", "run_process", "run_play", "run_record", "run_info", "run_from_motion", "ProgressBar"]
 
 _PROG = "shoulder-stability bag"
@@ -220,26 +222,6 @@ def _error(command: str, message: str, code: int = 1) -> int:
     return code
 
 
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """SIGTERM raises KeyboardInterrupt (main thread), so a stopped run cleans up like Ctrl-C."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 class ProgressBar:
     """A one-line textual progress bar on a stream (stderr), redrawn at most 10 times a second."""
 
@@ -343,8 +325,8 @@ def run_process(args) -> int:
         job = jobs[0]
         bar = ProgressBar(f"{job.input.name} ") if show else None
         try:
-            with _sigterm_as_interrupt():
-                summary = process_bag(job.input, job.output, opts, csv=job.csv, progress=bar)
+            with SignalStop() as stop:  # also when the signal's exception is swallowed (interrupts.py)
+                summary = process_bag(job.input, job.output, opts, csv=job.csv, progress=bar, should_stop=stop)
         except KeyboardInterrupt:
             if bar:
                 bar.close()
@@ -415,10 +397,10 @@ def _run_archive(args, opts, jobs) -> int:
             say(result.line(), sys.stdout)
 
     try:
-        with _sigterm_as_interrupt():
+        with SignalStop() as stop:
             run_archive(jobs, opts, engine=engine, workers=args.jobs, scheduler=args.scheduler,
                         connect_timeout_s=args.connect_timeout, overwrite=args.overwrite,
-                        summary=out_dir / SUMMARY_NAME, on_done=on_done)
+                        summary=out_dir / SUMMARY_NAME, on_done=on_done, should_stop=stop)
     except KeyboardInterrupt:
         bar.close()
         _remove_if_empty(created)
@@ -482,8 +464,8 @@ def run_play(args) -> int:
     except ValueError as err:
         return _error("play", str(err), 2)
     try:
-        with _sigterm_as_interrupt():
-            summary = play(args.input, opts)
+        with SignalStop() as stop:
+            summary = play(args.input, opts, should_stop=stop)
     except BagError as err:
         return _error("play", str(err))
     if not args.quiet:
