@@ -48,6 +48,15 @@ class Progress:
         if self._bar is not None:
             self._bar.update(int(n))
 
+    def at(self, done: int, total=None):
+        """Move to ``done`` (of ``total``, when given): for callers that report absolute counts."""
+        if total is not None and total != self.total:
+            self.total = int(total)
+            if self._bar is not None:
+                self._bar.total = self.total
+                self._bar.refresh()
+        self.update(int(done) - self.count)
+
     def close(self):
         if self._bar is not None:
             self._bar.close()

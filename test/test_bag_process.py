@@ -571,30 +571,37 @@ def test_signal_during_processing_leaves_no_partial_output(tmp_path, sig):
 
 
 
+
+def test_progress_of_one_bag_is_a_bar_when_asked_and_nothing_otherwise(tmp_path, capsys):
+    bag = good_bag(tmp_path, duration=1.0)
+    total = bag_info(bag).message_count
+    code, _, err = run_cli(capsys, "process", bag, "-o", tmp_path / "a", "--progress")
+    assert code == 0 and f"{bag.name}:" in err and f"/{total}" in err and "msg" in err, err
+    code, _, err = run_cli(capsys, "process", bag, "-o", tmp_path / "b")  # stderr is not a terminal
+    assert code == 0 and f"/{total}" not in err and "msg/s" not in err, err
+
+
 #: a child that runs ``bag process`` and, once messages are being processed, sends itself SIGTERM
 #: from inside a ctypes callback: the handler's KeyboardInterrupt is printed and dropped there, as
 #: when the signal lands while numba's compiler calls back into Python (a CI run saw exactly this)
 SWALLOWED_SIGNAL_CHILD = """
 import ctypes, os, signal, sys
+from shoulder_ros.bag import process
 from shoulder_ros.cli import main
-from shoulder_ros.commands import bag as command
 
-class Bar:
-    sent = False
-    def __init__(self, label):
-        pass
-    def __call__(self, done, total):
-        if done and not Bar.sent:
-            Bar.sent = True
+real = process.read_messages
+
+def read_messages(*args, **kwargs):
+    for n, item in enumerate(real(*args, **kwargs)):
+        if n == 200:
             def callback():
                 os.kill(os.getpid(), signal.SIGTERM)
                 sum(range(10000))  # the handler runs here, inside the callback
             ctypes.CFUNCTYPE(None)(callback)()
-            print("signal swallowed at", done, "of", total, file=sys.stderr)
-    def close(self):
-        pass
+            print("signal swallowed at message", n, file=sys.stderr)
+        yield item
 
-command.ProgressBar = Bar
+process.read_messages = read_messages
 sys.exit(main(sys.argv[1:]))
 """
 
@@ -606,7 +613,7 @@ def test_a_signal_whose_interrupt_is_swallowed_still_stops_the_run(tmp_path):
                            "--csv", str(tmp_path / "t.csv"), "--progress"],
                           env=child_env(), capture_output=True, text=True, timeout=300)
     assert "Exception ignored on calling ctypes callback" in proc.stderr  # the interrupt was lost there
-    assert "signal swallowed at" in proc.stderr
+    assert "signal swallowed at message 200" in proc.stderr
     assert proc.returncode == 130, proc.stderr
     assert "interrupted; nothing written to" in proc.stderr
     assert not out.exists() and not (tmp_path / "t.csv").exists() and temp_leftovers(tmp_path) == []

@@ -18,12 +18,11 @@ from __future__ import annotations
 import contextlib
 import json
 import sys
-import time
 from pathlib import Path
 
 from ..interrupts import SignalStop
 
-__all__ = ["add_parser", "run_process", "run_play", "run_record", "run_info", "run_from_motion", "ProgressBar"]
+__all__ = ["add_parser", "run_process", "run_play", "run_record", "run_info", "run_from_motion"]
 
 _PROG = "shoulder-stability bag"
 
@@ -222,38 +221,6 @@ def _error(command: str, message: str, code: int = 1) -> int:
     return code
 
 
-class ProgressBar:
-    """A one-line textual progress bar on a stream (stderr), redrawn at most 10 times a second."""
-
-    def __init__(self, label: str = "", stream=None, width: int = 30):
-        self.stream = sys.stderr if stream is None else stream
-        self.label = label
-        self.width = width
-        self.started = time.monotonic()
-        self._last = 0.0
-        self._shown = False
-
-    def __call__(self, done: int, total: int) -> None:
-        now = time.monotonic()
-        if now - self._last < 0.1 and done < total:
-            return
-        self._last = now
-        frac = min(done / total, 1.0) if total else 1.0
-        fill = int(round(frac * self.width))
-        elapsed = now - self.started
-        eta = (elapsed / frac - elapsed) if frac > 0 else 0.0
-        self.stream.write(f"\r{self.label}[{'#' * fill}{'.' * (self.width - fill)}] {frac * 100:5.1f}% "
-                          f"{done}/{total} msgs  {elapsed:5.1f} s  eta {eta:5.1f} s ")
-        self.stream.flush()
-        self._shown = True
-
-    def close(self) -> None:
-        if self._shown:
-            self.stream.write("\n")
-            self.stream.flush()
-            self._shown = False
-
-
 def _overrides(items) -> dict:
     """``--set NAME=VALUE`` items: VALUE read as YAML, typed as ``ros2 run ... -p NAME:=VALUE`` types it."""
     from ..model.validation import ConfigError, load_yaml_text, quote
@@ -322,26 +289,25 @@ def run_process(args) -> int:
     show = sys.stderr.isatty() if args.progress is None else args.progress
     summaries = []
     if not several:
+        from ..progress import Progress
+
         job = jobs[0]
-        bar = ProgressBar(f"{job.input.name} ") if show else None
+        bar = Progress(None, desc=job.input.name, unit="msg", enabled=bool(show))
         try:
             with SignalStop() as stop:  # also when the signal's exception is swallowed (interrupts.py)
-                summary = process_bag(job.input, job.output, opts, csv=job.csv, progress=bar, should_stop=stop)
+                summary = process_bag(job.input, job.output, opts, csv=job.csv,
+                                      progress=bar.at if show else None, should_stop=stop)
         except KeyboardInterrupt:
-            if bar:
-                bar.close()
+            bar.close()  # before the message, which is not written on the bar's line
             print(f"{_PROG} process: interrupted; nothing written to {job.output}", file=sys.stderr)
             return 130
         except BagError as err:
-            if bar:
-                bar.close()
+            bar.close()
             return _error("process", str(err))
         except ValueError as err:  # a model setting (ConfigError)
-            if bar:
-                bar.close()
-            return _error("process", str(err), 2)
-        if bar:
             bar.close()
+            return _error("process", str(err), 2)
+        bar.close()
         summaries.append(summary)
         _print_summaries(summaries, args.json)
         return 0
