@@ -279,7 +279,7 @@ class MotionCsv:
         if missing:
             raise MotionError(f"motion file {p}, line 1: no column for {', '.join(missing)} (accepted names: "
                               + "; ".join(f"{k}: {', '.join(a)}" for k, a in _COLUMNS.items() if k in missing)
-                              + f"; optionally with the prefix ht_ and a unit suffix); header: "
+                              + "; optionally with the prefix ht_ and a unit suffix); header: "
                               + _quote(",".join(header)))
         self.has_elbow = "elbow_flexion" in cols
         if self.elbow_mode == "input" and not self.has_elbow:

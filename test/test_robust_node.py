@@ -14,7 +14,6 @@ import sys
 import time
 
 import numpy as np
-import pytest
 
 from ros_support import child_env
 from shoulder_ros import outputs

@@ -648,7 +648,7 @@ def extended_line(data, pose, lname, girdle, R_S, R_H, c_scap, hum_origin, sigma
         + tangent_text
         + (f", a {o['type']} evaluated at the default coordinates (shoulder_elv 0)" if moving else "")
         + f", {ins_text}"
-        + (f"; path listed from the forearm, taken from its proximal end" if reverse else "")
+        + ("; path listed from the forearm, taken from its proximal end" if reverse else "")
         + (f"; path points not used: {', '.join(dropped)}" if dropped else "")
         + (f"; wrap objects not used: {', '.join(line['wraps'])}" if line["wraps"] else "")
         + f"). Origin in the {frame}, insertion in the humerus frame; straight line from "

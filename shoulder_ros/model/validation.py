@@ -147,8 +147,6 @@ def read_yaml(path, what: str, error=None):
     :data:`YAML_MAX_DEPTH`, with more than :data:`YAML_MAX_ALIASES` aliases, or expanding to
     more than :data:`YAML_MAX_NODES` values; each is checked before the next step expands more.
     """
-    import yaml  # noqa: PLC0415
-
     error = error or ConfigError
     path = Path(path)
     try:

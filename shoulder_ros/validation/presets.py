@@ -25,7 +25,7 @@ import numpy as np
 
 from ..model.stability import StabilityState
 from . import findings, instability
-from .runs import COMBINED, PURE, at_elevation, elevation_window, run_motion, validation_model
+from .runs import PURE, at_elevation, elevation_window, run_motion, validation_model
 
 __all__ = ["PRESET_NAMES", "TASK_PLANES", "ELEVATIONS_DEG", "HAND_LOADS_KG", "ContactCurve", "Recruitment",
            "PresetComparison", "compare", "task_planes", "preset_model"]
