@@ -100,6 +100,37 @@ def _cpu_seconds(pid: int):
         return None
 
 
+def _thread_cpu(pid: int):
+    """User + system CPU time [s] of each thread of a process so far, by thread id: (name, s)
+    (Linux /proc), or None."""
+    out = {}
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return None
+    tick = os.sysconf("SC_CLK_TCK")
+    for tid in tids:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                head, tail = f.read().rsplit(")", 1)
+            fields = tail.split()
+            out[tid] = (head.split("(", 1)[1], (int(fields[11]) + int(fields[12])) / tick)
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
+def thread_cpu_per_sample(before, after, samples: int) -> dict | None:
+    """Each thread name's CPU time per sample [s] between two :func:`_thread_cpu` readings
+    (threads of one name summed; those under 1 us per sample left out), largest first."""
+    if before is None or after is None or samples <= 0:
+        return None
+    by = {}
+    for tid, (name, cpu) in after.items():
+        by[name] = by.get(name, 0.0) + (cpu - before.get(tid, (name, 0.0))[1]) / samples
+    return {k: v for k, v in sorted(by.items(), key=lambda kv: -kv[1]) if v >= 1e-6}
+
+
 def scheduler_jitter(seconds: float = 2.0, period_s: float = 0.001) -> dict:
     """How late a 1 ms sleep of this process wakes up [s]: the machine's scheduling floor.
 
@@ -245,6 +276,7 @@ def _live_run(rx: _Receiver, rate_hz: float, duration_s: float, env: dict, work:
         raise RuntimeError("the node's ~/reset service did not answer")
     rx.clear()
     cpu0 = _cpu_seconds(server_pid) if server_pid else None
+    threads0 = _thread_cpu(server_pid) if server_pid else None
     n = max(round(rate_hz * duration_s), 1)
     out = work / f"publisher_{int(rate_hz)}.json"
     with open(work / f"publisher_{int(rate_hz)}.log", "w") as log:
@@ -276,6 +308,7 @@ def _live_run(rx: _Receiver, rate_hz: float, duration_s: float, env: dict, work:
 
     rx.spin_until(settled, 60.0)
     cpu1 = _cpu_seconds(server_pid) if server_pid else None
+    threads1 = _thread_cpu(server_pid) if server_pid else None
     publish_ns = np.load(work / info["publish_times"])
     stamp0, period_ns = info["stamp0_ns"], info["period_ns"]
     recv = np.array(rx.received, dtype=np.int64).reshape(-1, 2)
@@ -296,7 +329,9 @@ def _live_run(rx: _Receiver, rate_hz: float, duration_s: float, env: dict, work:
            percentiles(from_stamp), "latency_undisturbed": percentiles(latency[~recent[idx]]),
            "publisher_late": info["late"], "achieved_rate_hz": info["achieved_rate_hz"],
            # CPU time of the node (or relay) per sample published: its share of a core at this rate
-           "server_cpu_per_sample_s": None if cpu0 is None or cpu1 is None else (cpu1 - cpu0) / max(published, 1)}
+           "server_cpu_per_sample_s": None if cpu0 is None or cpu1 is None else (cpu1 - cpu0) / max(published, 1),
+           # the same per thread name (the Python thread, the DDS threads)
+           "server_threads_cpu_per_sample_s": thread_cpu_per_sample(threads0, threads1, published)}
     if rx.latency_topic is None:  # nothing stamped received: the samples answered on every topic received
         res["answered"] = min(rx.counts.values()) if rx.counts else None
         res["dropped"] = None if res["answered"] is None else published - res["answered"]
@@ -883,6 +918,9 @@ def report_lines(results: dict) -> list[str]:
                          f"{node.get('lost_from_stamp_gaps')}, rejected {node.get('rejected')}, compute p50 "
                          f"{node.get('compute_time_p50_ms')} ms")
             cpu = r.get("server_cpu_per_sample_s")
+            if r.get("server_threads_cpu_per_sample_s"):
+                extra += "; by thread " + ", ".join(f"{k} {v * 1e3:.2f} ms"
+                                                    for k, v in r["server_threads_cpu_per_sample_s"].items())
             return (f"  {who} {r['rate_hz']:6.0f} Hz: latency median {ms(lat['median'])}  p99 {ms(lat['p99'])}  "
                     f"max {ms(lat['max'])}; published {r['published']}, dropped {r['dropped']}"
                     f"{'' if r['kept_up'] else ' (not kept up)'}"

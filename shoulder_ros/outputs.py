@@ -136,16 +136,28 @@ def stamp_dict(stamp_ns: int) -> dict:
     return {"sec": int(sec), "nanosec": int(nsec)}
 
 
+def _floats(a) -> list:
+    """The values of ``a`` as a list of Python floats (one conversion, not one per element)."""
+    return np.asarray(a, dtype=float).tolist()
+
+
 def _vec(v) -> dict:
-    return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
+    x, y, z = _floats(v)
+    return {"x": x, "y": y, "z": z}
 
 
 def _wrench_stamped(header, force, torque) -> dict:
     return {"header": header, "wrench": {"force": _vec(force), "torque": _vec(torque)}}
 
 
+def _rows(a, n: int) -> list:
+    """The ``n`` rows of ``a`` as lists of Python floats."""
+    return np.asarray(a, dtype=float).reshape(n, -1).tolist()
+
+
 def _locus(valid, xy) -> dict:
-    return {"valid": bool(valid), "anterior": float(xy[0]), "superior": float(xy[1])}
+    anterior, superior = _floats(xy)
+    return {"valid": bool(valid), "anterior": anterior, "superior": superior}
 
 
 def stability_estimate(out, header: dict, mode: str = "paper", model=None, stability_measure: str | None = None
@@ -163,19 +175,20 @@ def stability_estimate(out, header: dict, mode: str = "paper", model=None, stabi
         stability_measure = str(getattr(settings, "stability_measure", names.stability_measure))
     state = int(r.state)
     g_f, g_m, g_v, g_l = r.group_forces, r.group_moments, r.group_locus_valid, r.group_locus
+    G = len(names.groups)
     return {
         "header": header,
         "state": state,
         "anterior_instability": anterior_instability(r),
         "valid": bool(r.valid),
-        "humerothoracic_angles": [float(x) for x in r.humerothoracic],
-        "glenohumeral_angles": [float(x) for x in r.glenohumeral],
+        "humerothoracic_angles": _floats(r.humerothoracic),
+        "glenohumeral_angles": _floats(r.glenohumeral),
         "hand_load": float(r.hand_load_kg),
         "muscle_names": list(names.muscles),
-        "muscle_forces": [float(x) for x in r.muscle_forces],
-        "muscle_stresses": [float(x) for x in r.muscle_stresses],
-        "muscle_anterior_angles": [float(x) for x in r.muscle_anterior_angles],
-        "muscle_wrapped": [bool(x) for x in r.muscle_wrapped],
+        "muscle_forces": _floats(r.muscle_forces),
+        "muscle_stresses": _floats(r.muscle_stresses),
+        "muscle_anterior_angles": _floats(r.muscle_anterior_angles),
+        "muscle_wrapped": np.asarray(r.muscle_wrapped, dtype=bool).tolist(),
         "contact_force": _vec(r.contact_force),
         "contact_force_magnitude": float(r.contact_force_magnitude),
         "contact_force_body_weight": float(r.contact_force_bw),
@@ -189,8 +202,10 @@ def stability_estimate(out, header: dict, mode: str = "paper", model=None, stabi
         "deltoid": {"force": _vec(r.deltoid_force), "torque": _vec(r.deltoid_moment)},
         "deltoid_locus": _locus(r.deltoid_locus_valid, r.deltoid_locus),
         "group_names": list(names.groups),
-        "group_wrenches": [{"force": _vec(g_f[k]), "torque": _vec(g_m[k])} for k in range(len(names.groups))],
-        "group_loci": [_locus(g_v[k], g_l[k]) for k in range(len(names.groups))],
+        "group_wrenches": [{"force": {"x": f[0], "y": f[1], "z": f[2]}, "torque": {"x": m[0], "y": m[1], "z": m[2]}}
+                           for f, m in zip(_rows(g_f, G), _rows(g_m, G))],
+        "group_loci": [{"valid": v, "anterior": xy[0], "superior": xy[1]}
+                       for v, xy in zip(np.asarray(g_v, dtype=bool).reshape(G).tolist(), _rows(g_l, G))],
         "solver_status": int(r.status),
         "load_sharing_mode": mode,
         "moment_residual": float(r.moment_residual),
@@ -248,7 +263,7 @@ def sample_messages(out, frame_id: str = "glenoid", mode: str = "paper", model=N
     if MUSCLE_TOPIC in want:
         msgs.append((MUSCLE_TOPIC, TOPICS[MUSCLE_TOPIC], {
             "layout": {"dim": [{"label": names.layout_label, "size": n, "stride": n}], "data_offset": 0},
-            "data": est["muscle_forces"] if est is not None else [float(x) for x in r.muscle_forces]}))
+            "data": est["muscle_forces"] if est is not None else _floats(r.muscle_forces)}))
     if NAMED_MUSCLE_TOPIC in want:
         msgs.append((NAMED_MUSCLE_TOPIC, TOPICS[NAMED_MUSCLE_TOPIC], muscle_forces_named(out, header, names)))
     if FLAG_TOPIC in want:
