@@ -38,7 +38,7 @@ import numpy as np
 from rosbags.interfaces import Nodetype
 
 __all__ = ["typestore", "build", "serialize", "cdr_writer", "deserialize", "plain", "known_type", "ensure_type",
-           "MessageBuildError", "use_compiled", "CDR_ENV", "TemplateWriter"]
+           "MessageBuildError", "use_compiled", "CDR_ENV", "TemplateWriter", "LearnedWriter", "changing_leaves"]
 
 #: the environment variable of the switch: ``compiled`` (default) or ``rosbags``
 CDR_ENV = "SHOULDER_ROS_CDR"
@@ -697,6 +697,67 @@ class TemplateWriter:
                 self.mismatches += 1
                 self.enabled = False
                 return serialize(self.typename, fields, self.store)
+        return raw
+
+    __call__ = write
+
+
+def changing_leaves(fields, path=()) -> list:
+    """The paths (keys and list indices) of every number and bool of the plain message ``fields``:
+    what changes from one sample to the next when the strings and sequence lengths stay."""
+    if isinstance(fields, dict):
+        return [p for k, v in fields.items() for p in changing_leaves(v, path + (k,))]
+    if isinstance(fields, (list, tuple)):
+        return [p for i, v in enumerate(fields) for p in changing_leaves(v, path + (i,))]
+    return [] if isinstance(fields, (str, bytes)) else [path]
+
+
+class LearnedWriter:
+    """``write(fields) -> bytes``: :func:`serialize`, through a :class:`TemplateWriter` learned
+    from the first message written (every number and bool changing, :func:`changing_leaves`).
+
+    For a stream's messages of one layout (the same strings and sequence lengths: one model, one
+    frame), about twice as fast as the compiled writer for the large ones. A message of another
+    layout goes through :func:`serialize`; after :data:`RELEARN_AFTER` of those in a row the
+    template is learned again from the current one (a setting changed a string). A message that
+    does not fit the type raises as :func:`serialize` does; a layout the template writer cannot
+    learn leaves :func:`serialize` in place. The bytes are always those of :func:`serialize`.
+    """
+
+    #: consecutive messages of another layout after which the template is learned again
+    RELEARN_AFTER = 100
+
+    def __init__(self, typename: str, store=None):
+        self.typename = typename
+        self.store = typestore() if store is None else store
+        self.template: TemplateWriter | None = None
+        self.learned = 0  # templates learned
+        self._unlearnable = False
+        self._misses = 0
+
+    def _learn(self, fields) -> None:
+        try:
+            self.template = TemplateWriter(self.typename, fields, changing_leaves(fields), self.store)
+            self.learned += 1
+        except ValueError:  # a layout it cannot learn (the message itself was serialised)
+            self.template, self._unlearnable = None, True
+
+    def write(self, fields) -> bytes:
+        t = self.template
+        if t is None:
+            raw = serialize(self.typename, fields, self.store)  # a message that does not fit raises here
+            if not self._unlearnable:
+                self._learn(fields)
+            return raw
+        slow = t.slow
+        raw = t.write(fields)
+        if t.slow == slow:
+            self._misses = 0
+        else:
+            self._misses += 1
+            if self._misses >= self.RELEARN_AFTER and t.enabled:
+                self._misses = 0
+                self._learn(fields)
         return raw
 
     __call__ = write

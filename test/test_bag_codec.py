@@ -237,3 +237,53 @@ def test_bag_process_writes_the_named_stamped_muscle_forces(tmp_path):
         assert [m["name"] for m in msg["muscles"]] == names == est["muscle_names"]
         assert [m["force"] for m in msg["muscles"]] == array["data"] == est["muscle_forces"]
         assert array["layout"]["dim"][0]["label"] == "muscle forces [N]: " + ",".join(names)
+
+
+# -- the learned writer: a template of the first message's layout ---------------------------------
+def test_the_learned_writer_gives_the_bytes_of_serialize_for_a_whole_stream(stream_outputs):
+    model, _, outs = stream_outputs
+    writers = {}
+    for out in outs:
+        for topic, typename, fields in outputs.sample_messages(out, "glenoid", "constrained", model):
+            w = writers.setdefault(topic, codec.LearnedWriter(typename))
+            assert w.write(fields) == codec.serialize(typename, fields), topic
+    assert set(writers) == set(outputs.TOPICS)
+    for topic, w in writers.items():  # every message after the first through the template
+        assert w.learned == 1 and w.template is not None, topic
+        assert w.template.fast == len(outs) - 1 and w.template.slow == 0 and w.template.mismatches == 0, topic
+
+
+def test_the_learned_writer_relearns_after_a_run_of_another_layout(stream_outputs, monkeypatch):
+    model, _, outs = stream_outputs
+    monkeypatch.setattr(codec.LearnedWriter, "RELEARN_AFTER", 5)
+    typename = outputs.TOPICS[outputs.STABILITY_TOPIC]
+    w = codec.LearnedWriter(typename)
+
+    def estimate(out, mode):
+        return dict(outputs.sample_messages(out, "glenoid", mode, model, [outputs.STABILITY_TOPIC])[0][2])
+
+    for k, out in enumerate(outs[:20]):  # the mode's string changes after 3 messages
+        fields = estimate(out, "paper" if k < 3 else "constrained")
+        assert w.write(fields) == codec.serialize(typename, fields)
+    assert w.learned == 2  # the first message, then the fifth of the other layout
+    assert w.template.fast == 20 - 3 - 5 and w.template.slow == 0
+
+
+def test_the_learned_writer_raises_as_serialize_does_and_keeps_serialize_for_what_it_cannot_learn(
+        stream_outputs):
+    typename = outputs.TOPICS[outputs.CONTACT_TOPIC]
+    w = codec.LearnedWriter(typename)
+    bad = {"header": {"stamp": {"sec": 1, "nanosec": 0}, "frame_id": "g"},
+           "wrench": {"force": {"x": math.nan, "y": 0.0, "z": 0.0}}}
+    with pytest.raises(codec.MessageBuildError, match="finite"):
+        w.write(bad)
+    assert w.template is None and w.learned == 0  # nothing learned from a message that does not fit
+    good = {"header": bad["header"], "wrench": {"force": {"x": 1.0, "y": 2.0, "z": 3.0}}}
+    assert w.write(good) == codec.serialize(typename, good) and w.learned == 1
+    with pytest.raises(codec.MessageBuildError, match="finite"):
+        w.write(bad)  # through serialize(), which names the field
+    # a float32 changes: a layout the template writer does not take
+    f32 = codec.LearnedWriter("std_msgs/msg/Float32")
+    for x in (1.5, 2.5, -3.0):
+        assert f32.write({"data": x}) == codec.serialize("std_msgs/msg/Float32", {"data": x})
+    assert f32.template is None and f32.learned == 0

@@ -41,6 +41,7 @@ from ..model.stream import Rejection, StabilityStream
 from ..model.config import PRESETS
 from ..model.validation import ConfigError, quote
 from .. import outputs
+from ..codec import LearnedWriter
 from .messages import cdr_serializer, message_class, to_message
 from .startup import run_node
 from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, LOCK_PARAM, NODE_NAME, PARAMS, PARAMS_BY_NAME, STRING_ARRAY,
@@ -483,11 +484,17 @@ class StabilityNode(Node):
 
     @staticmethod
     def _encoder(type_name: str):
-        """``fields -> message`` for a publisher: CDR bytes when checked, else an rclpy message."""
+        """``fields -> message`` for a publisher: CDR bytes when checked, else an rclpy message.
+
+        The bytes of a per-sample type come from a writer that learns the layout of the first
+        message (:class:`shoulder_ros.codec.LearnedWriter`: the same bytes, about twice as fast
+        for the large messages); the markers keep the compiled writer (their strings change)."""
         fn = cdr_serializer(type_name)
-        if fn is not None:
+        if fn is None:
+            return lambda fields, _type=type_name: to_message(_type, fields)
+        if type_name == outputs.MARKERS_TYPE:
             return fn
-        return lambda fields, _type=type_name: to_message(_type, fields)
+        return LearnedWriter(type_name)
 
     def _note_lapse(self, topic: str, lapsed: bool):
         if lapsed and not self._lapsed[topic]:
