@@ -432,7 +432,7 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
     from .jointstate import decode_joint_state
     from ..runtime import MarkerSchedule, diagnostics_status, model_from_parameters, stream_from_parameters
     from .. import outputs
-    from ..codec import MessageBuildError, TemplateWriter, deserialize, serialize, typestore
+    from ..codec import LearnedWriter, MessageBuildError, TemplateWriter, deserialize, serialize, typestore
 
     inp, out = Path(inp), Path(out)
     csv = None if csv is None else Path(csv)
@@ -543,6 +543,14 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
                 done = 0
                 last_progress = 0.0
 
+                learned = {}  # per type: a writer of the first message's layout (the bytes of serialize())
+
+                def sample_bytes(typ, fields):
+                    w = learned.get(typ)
+                    if w is None:
+                        w = learned[typ] = LearnedWriter(typ, store)
+                    return w.write(fields)
+
                 def emit(res, log_ns):
                     """A sample's result (or rejection) into the bag, the markers, the counts and the table."""
                     nonlocal output_errors
@@ -551,7 +559,7 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
                         first_rejection.setdefault(res.reason, res.detail)
                         return
                     try:
-                        msgs = [(abs_topic[rel], serialize(typ, fields, store))
+                        msgs = [(abs_topic[rel], sample_bytes(typ, fields))
                                 for rel, typ, fields in outputs.sample_messages(res, frame_id, mode, model, abs_topic)]
                         marker = None
                         if markers.due(res.stamp_ns):
