@@ -287,3 +287,16 @@ def test_the_learned_writer_raises_as_serialize_does_and_keeps_serialize_for_wha
     for x in (1.5, 2.5, -3.0):
         assert f32.write({"data": x}) == codec.serialize("std_msgs/msg/Float32", {"data": x})
     assert f32.template is None and f32.learned == 0
+
+
+def test_the_learned_writer_takes_other_sequence_lengths_through_serialize():
+    typename = "std_msgs/msg/Float64MultiArray"
+    w = codec.LearnedWriter(typename)
+
+    def msg(data, dims=1):
+        return {"layout": {"dim": [{"label": "x", "size": 3, "stride": 3}] * dims, "data_offset": 0}, "data": data}
+
+    for m in (msg([1.0, 2.0, 3.0]), msg([1.0, 2.0, 3.0, 4.0]), msg([1.0, 2.0]), msg([1.0, 2.0, 3.0], 0),
+              msg([4.0, 5.0, 6.0])):
+        assert w.write(m) == codec.serialize(typename, m)
+    assert (w.template.fast, w.template.slow) == (1, 3)
