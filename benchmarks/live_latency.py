@@ -90,34 +90,33 @@ def _restore_env(saved: dict) -> None:
             os.environ[key] = value
 
 
-def _cpu_seconds(pid: int):
-    """User + system CPU time [s] of a process so far (Linux /proc), or None."""
+def _stat_cpu(path: str):
+    """(name, user + system CPU time [s]) of the process or thread whose /proc stat file is
+    ``path``, or None (Linux /proc)."""
     try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        with open(path) as f:
+            head, tail = f.read().rsplit(")", 1)
+        fields = tail.split()
+        return head.split("(", 1)[1], (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
     except (OSError, ValueError, IndexError):
         return None
 
 
+def _cpu_seconds(pid: int):
+    """User + system CPU time [s] of a process so far, or None."""
+    got = _stat_cpu(f"/proc/{pid}/stat")
+    return None if got is None else got[1]
+
+
 def _thread_cpu(pid: int):
-    """User + system CPU time [s] of each thread of a process so far, by thread id: (name, s)
-    (Linux /proc), or None."""
-    out = {}
+    """User + system CPU time [s] of each thread of a process so far, by thread id: (name, s),
+    or None."""
     try:
         tids = os.listdir(f"/proc/{pid}/task")
     except OSError:
         return None
-    tick = os.sysconf("SC_CLK_TCK")
-    for tid in tids:
-        try:
-            with open(f"/proc/{pid}/task/{tid}/stat") as f:
-                head, tail = f.read().rsplit(")", 1)
-            fields = tail.split()
-            out[tid] = (head.split("(", 1)[1], (int(fields[11]) + int(fields[12])) / tick)
-        except (OSError, ValueError, IndexError):
-            continue
-    return out
+    got = {tid: _stat_cpu(f"/proc/{pid}/task/{tid}/stat") for tid in tids}
+    return {tid: v for tid, v in got.items() if v is not None}
 
 
 def thread_cpu_per_sample(before, after, samples: int) -> dict | None:

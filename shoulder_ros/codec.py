@@ -714,7 +714,8 @@ def changing_leaves(fields, path=()) -> list:
 
 class LearnedWriter:
     """``write(fields) -> bytes``: :func:`serialize`, through a :class:`TemplateWriter` learned
-    from the first message written (every number and bool changing, :func:`changing_leaves`).
+    from the first message written, with the changing paths ``variable`` (default: every number
+    and bool of that message, :func:`changing_leaves`).
 
     For a stream's messages of one layout (the same strings and sequence lengths: one model, one
     frame), about twice as fast as the compiled writer for the large ones. A message of another
@@ -727,9 +728,10 @@ class LearnedWriter:
     #: consecutive messages of another layout after which the template is learned again
     RELEARN_AFTER = 100
 
-    def __init__(self, typename: str, store=None):
+    def __init__(self, typename: str, store=None, variable=None):
         self.typename = typename
         self.store = typestore() if store is None else store
+        self.variable = None if variable is None else tuple(tuple(p) for p in variable)
         self.template: TemplateWriter | None = None
         self.learned = 0  # templates learned
         self._unlearnable = False
@@ -737,7 +739,8 @@ class LearnedWriter:
 
     def _learn(self, fields) -> None:
         try:
-            self.template = TemplateWriter(self.typename, fields, changing_leaves(fields), self.store)
+            paths = changing_leaves(fields) if self.variable is None else self.variable
+            self.template = TemplateWriter(self.typename, fields, paths, self.store)
             self.learned += 1
         except ValueError:  # a layout it cannot learn (the message itself was serialised)
             self.template, self._unlearnable = None, True

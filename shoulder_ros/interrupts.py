@@ -38,14 +38,10 @@ class SignalStop:
     def __call__(self) -> bool:
         return self._event.is_set()
 
-    def request(self, signum: int | None = None) -> None:
-        """Record a stop request (what the handler does before it may raise)."""
-        if self.signum is None:
+    def _handle(self, signum, frame):
+        if self.signum is None:  # the first signal is the one reported
             self.signum = signum
         self._event.set()
-
-    def _handle(self, signum, frame):
-        self.request(signum)
         if self.interrupt:
             raise KeyboardInterrupt
 

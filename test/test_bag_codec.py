@@ -300,3 +300,12 @@ def test_the_learned_writer_takes_other_sequence_lengths_through_serialize():
               msg([4.0, 5.0, 6.0])):
         assert w.write(m) == codec.serialize(typename, m)
     assert (w.template.fast, w.template.slow) == (1, 3)
+
+
+def test_the_learned_writer_of_the_markers_changes_only_their_sample_fields(stream_outputs):
+    model, _, outs = stream_outputs
+    w = codec.LearnedWriter(outputs.MARKERS_TYPE, variable=outputs.MARKER_SAMPLE_FIELDS)
+    for out in outs:
+        fields = outputs.marker_array(out, model.anatomy)
+        assert w.write(fields) == codec.serialize(outputs.MARKERS_TYPE, fields)
+    assert w.learned == 1 and w.template.fast == len(outs) - 1 and w.template.slow == 0

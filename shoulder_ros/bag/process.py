@@ -432,7 +432,7 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
     from .jointstate import decode_joint_state
     from ..runtime import MarkerSchedule, diagnostics_status, model_from_parameters, stream_from_parameters
     from .. import outputs
-    from ..codec import LearnedWriter, MessageBuildError, TemplateWriter, deserialize, serialize, typestore
+    from ..codec import LearnedWriter, MessageBuildError, deserialize, serialize, typestore
 
     inp, out = Path(inp), Path(out)
     csv = None if csv is None else Path(csv)
@@ -543,7 +543,10 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
                 done = 0
                 last_progress = 0.0
 
-                learned = {}  # per type: a writer of the first message's layout (the bytes of serialize())
+                # per type: a writer of the first message's layout (the bytes of serialize()); what
+                # changes in the markers is MARKER_SAMPLE_FIELDS
+                learned = {outputs.MARKERS_TYPE: LearnedWriter(outputs.MARKERS_TYPE, store,
+                                                               outputs.MARKER_SAMPLE_FIELDS)}
 
                 def sample_bytes(typ, fields):
                     w = learned.get(typ)
@@ -563,8 +566,8 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
                                 for rel, typ, fields in outputs.sample_messages(res, frame_id, mode, model, abs_topic)]
                         marker = None
                         if markers.due(res.stamp_ns):
-                            marker = serialize(outputs.MARKERS_TYPE, outputs.marker_array(res, model.anatomy,
-                                                                                          frame_id), store)
+                            marker = sample_bytes(outputs.MARKERS_TYPE,
+                                                  outputs.marker_array(res, model.anatomy, frame_id))
                     except MessageBuildError:
                         output_errors += 1
                         joint.rejected["output_error"] += 1
@@ -584,19 +587,6 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
                 pending = []  # ("copy", key, log_ns, raw) or ("joint", log_ns, index or Rejection)
 
                 encoder = None  # the chunk's messages as CDR bytes at once, laid out from the first chunk
-                marker_writer = None  # the markers' bytes from a template (the first marker array)
-
-                def marker_bytes(fields):
-                    nonlocal marker_writer
-                    if marker_writer is None:
-                        try:
-                            marker_writer = TemplateWriter(outputs.MARKERS_TYPE, fields, outputs.MARKER_SAMPLE_FIELDS,
-                                                           store)
-                        except MessageBuildError:  # this one cannot be built: serialize() says why
-                            return serialize(outputs.MARKERS_TYPE, fields, store)
-                        except ValueError:  # a layout the template writer does not take: serialize() for the run
-                            marker_writer = lambda d: serialize(outputs.MARKERS_TYPE, d, store)  # noqa: E731
-                    return marker_writer(fields)
 
                 def write_chunk(chunk, pending):
                     """A solved chunk's messages (and the other events ``pending`` of its time) into the bag."""
@@ -642,7 +632,8 @@ def _process_bag(inp, out, opts: ProcessOptions, csv, progress, should_stop, mod
                         marker = None
                         if markers.due(stamp):
                             try:
-                                marker = marker_bytes(outputs.marker_array(chunk.output(k), model.anatomy, frame_id))
+                                marker = sample_bytes(outputs.MARKERS_TYPE,
+                                                      outputs.marker_array(chunk.output(k), model.anatomy, frame_id))
                             except MessageBuildError:  # as per sample: the sample is not published
                                 writer.write_many(out)
                                 out.clear()

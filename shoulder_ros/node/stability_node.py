@@ -486,15 +486,14 @@ class StabilityNode(Node):
     def _encoder(type_name: str):
         """``fields -> message`` for a publisher: CDR bytes when checked, else an rclpy message.
 
-        The bytes of a per-sample type come from a writer that learns the layout of the first
-        message (:class:`shoulder_ros.codec.LearnedWriter`: the same bytes, about twice as fast
-        for the large messages); the markers keep the compiled writer (their strings change)."""
-        fn = cdr_serializer(type_name)
-        if fn is None:
+        The bytes come from a writer that learns the layout of the first message
+        (:class:`shoulder_ros.codec.LearnedWriter`: the same bytes, about twice as fast for the
+        large messages); for the markers, what changes is :data:`outputs.MARKER_SAMPLE_FIELDS`,
+        as in ``bag process``."""
+        if cdr_serializer(type_name) is None:
             return lambda fields, _type=type_name: to_message(_type, fields)
-        if type_name == outputs.MARKERS_TYPE:
-            return fn
-        return LearnedWriter(type_name)
+        return LearnedWriter(type_name, variable=outputs.MARKER_SAMPLE_FIELDS
+                             if type_name == outputs.MARKERS_TYPE else None)
 
     def _note_lapse(self, topic: str, lapsed: bool):
         if lapsed and not self._lapsed[topic]:
